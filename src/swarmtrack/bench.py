@@ -1,0 +1,393 @@
+"""Throughput benchmark: agent-steps per second of the batched core and the PettingZoo wrapper, with peers.
+
+What is measured: ``agent_steps_per_s = env steps * n_agents / wall seconds``, with observations and
+rewards included (every ``step`` of every simulator here computes them). Episodes are 100 steps long
+and the reset that starts each new episode is inside the timed window, since running episodes needs it.
+
+Contenders, side by side in one run:
+
+* ``core``: ``swarmtrack.env.vector_env`` for every (scenario, num_envs);
+* ``wrapper``: ``swarmtrack.env.pettingzoo_env.parallel_env``, one env, dict actions;
+* ``vmas``: VMAS ``simple_spread`` batched on the CPU under ``torch.no_grad()`` with one torch thread,
+  for the same agent counts and env counts as the core (optional);
+* ``mpe2``: PettingZoo MPE ``simple_spread`` (``mpe2``), one env, the same loop as our wrapper (optional).
+
+Timing method: one long window per configuration (not best-of-k short repeats). After a warm-up (the
+first calls compile numba / warm torch's allocator; a few steps and a reset, never timed) the env is
+reset and stepped until ``seconds`` of wall time (``time.perf_counter``) have passed, resetting after
+every 100th step. A single long window that starts at an episode boundary includes the resets at their
+natural frequency (one per 100 steps), which short repeats would over- or under-sample; the price is
+sensitivity to background load, so run it on a quiet machine: each row also records the window's
+``cpu_seconds`` (``time.process_time``; well below ``seconds`` means the process was preempted) and
+``settings`` the load average before and after the run. At least one step is always timed, so a
+configuration slower than ``seconds`` per step still reports a rate (from fewer than 100 steps, and then
+without a reset). Actions are pre-generated (a few distinct arrays from a seeded numpy Generator, or
+dicts of Python ints for the PettingZoo loops) and cycled, so action sampling is not timed.
+
+Threads: the core's numba kernels are serial (no ``parallel=True``), so it runs on one core whatever
+numba's thread count is; torch is set to one thread for VMAS (its faster setting on small batches here),
+and restored afterwards. The thread settings and ``os.cpu_count()`` are recorded in ``settings``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .io import atomic_write_json, provenance
+
+EPISODE_STEPS = 100
+N_ACTION_SETS = 8  # distinct pre-generated action arrays, cycled
+WARMUP_STEPS = 5
+ACTION_SEED = 0
+THREAD_ENV_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+Progress = Callable[[str], Any] | None
+
+
+def _say(progress: Progress, msg: str) -> None:
+    if progress is not None:
+        progress(msg)
+
+
+def _row(what: str, scenario: str, agents: int, num_envs: int, steps: int, seconds: float,
+         resets: int, cpu_seconds: float) -> dict[str, Any]:
+    return {"what": what, "scenario": scenario, "agents": int(agents), "num_envs": int(num_envs),
+            "agent_steps_per_s": steps * num_envs * agents / seconds if seconds > 0 else math.nan,
+            "steps_timed": int(steps), "seconds": float(seconds), "resets": int(resets),
+            "cpu_seconds": float(cpu_seconds)}
+
+
+def _report(progress: Progress, row: dict[str, Any]) -> None:
+    _say(progress, f"  {row['what']:<7} {row['scenario']:<13} n={row['agents']:<2} B={row['num_envs']:<5} "
+                   f"{human(row['agent_steps_per_s']):>7} agent-steps/s "
+                   f"({row['steps_timed']} steps in {row['seconds']:.2f} s)")
+
+
+# ---------------------------------------------------------------------------------------------- ours
+def bench_core(scenario: str, num_envs: int, seconds: float) -> dict[str, Any]:
+    """The batched core: B envs stepped at once with int64 [B, n] actions, reset when truncated."""
+    from .env import vector_env
+
+    env = vector_env(scenario, num_envs=num_envs, seed=0)
+    n = env.n_uavs
+    rng = np.random.default_rng(ACTION_SEED)
+    acts = [rng.integers(0, env.n_actions, size=(num_envs, n), dtype=np.int64) for _ in range(N_ACTION_SETS)]
+    k = len(acts)
+    env.reset()
+    for i in range(WARMUP_STEPS):  # the first call compiles (or loads) the numba kernels
+        env.step(acts[i % k])
+    env.reset()
+    steps = resets = 0
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    end = t0 + seconds
+    while True:
+        _, _, _, truncated, _ = env.step(acts[steps % k])
+        steps += 1
+        if truncated[0]:
+            env.reset()
+            resets += 1
+        now = time.perf_counter()
+        if now >= end:
+            break
+    return _row("core", scenario, n, num_envs, steps, now - t0, resets,
+                time.process_time() - c0)
+
+
+def _dict_actions(agents: Sequence[str], n_actions: int) -> list[dict[str, int]]:
+    rng = np.random.default_rng(ACTION_SEED)
+    ints = rng.integers(0, n_actions, size=(N_ACTION_SETS, len(agents)))
+    return [{a: int(ints[j, i]) for i, a in enumerate(agents)} for j in range(N_ACTION_SETS)]
+
+
+def _bench_parallel_env(env: Any, what: str, scenario: str, seconds: float) -> dict[str, Any]:
+    """A PettingZoo ParallelEnv, one env: dict actions, reset when ``env.agents`` is empty."""
+    agents = list(env.possible_agents)
+    acts = _dict_actions(agents, int(env.action_space(agents[0]).n))
+    k = len(acts)
+    env.reset(seed=0)
+    for i in range(WARMUP_STEPS):
+        env.step(acts[i % k])
+    env.reset()
+    steps = resets = 0
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    end = t0 + seconds
+    while True:
+        env.step(acts[steps % k])
+        steps += 1
+        if not env.agents:
+            env.reset()
+            resets += 1
+        now = time.perf_counter()
+        if now >= end:
+            break
+    return _row(what, scenario, len(agents), 1, steps, now - t0, resets, time.process_time() - c0)
+
+
+def bench_wrapper(scenario: str, seconds: float) -> dict[str, Any]:
+    """Our PettingZoo ParallelEnv wrapper (one env)."""
+    from .env.pettingzoo_env import parallel_env
+
+    env = parallel_env(scenario)
+    try:
+        return _bench_parallel_env(env, "wrapper", scenario, seconds)
+    finally:
+        env.close()
+
+
+# --------------------------------------------------------------------------------------------- peers
+def bench_mpe2(n_agents: int, seconds: float) -> dict[str, Any]:
+    """PettingZoo MPE ``simple_spread`` from ``mpe2`` (one env, discrete actions, 100-step episodes)."""
+    from mpe2 import simple_spread_v3
+
+    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=EPISODE_STEPS, continuous_actions=False)
+    try:
+        return _bench_parallel_env(env, "mpe2", "simple_spread", seconds)
+    finally:
+        env.close()
+
+
+def bench_vmas(n_agents: int, num_envs: int, seconds: float) -> dict[str, Any]:
+    """VMAS ``simple_spread``, B envs batched on the CPU, discrete actions, reset every 100 steps.
+
+    VMAS takes a list of n tensors, one per agent, of shape [B, 1] holding the action index (a [B]
+    tensor is unsqueezed in place by ``step``, so [B, 1] is made up front). Its discrete space for
+    ``simple_spread`` is Discrete(9) (3 x 3 per axis); the size is read from ``env.action_space``.
+    """
+    import torch
+    import vmas
+
+    env = vmas.make_env("simple_spread", num_envs=num_envs, device="cpu", continuous_actions=False,
+                        n_agents=n_agents, seed=0, max_steps=EPISODE_STEPS)
+    n_actions = int(env.action_space[0].n)
+    gen = torch.Generator().manual_seed(ACTION_SEED)
+    acts = [[torch.randint(0, n_actions, (num_envs, 1), generator=gen) for _ in range(n_agents)]
+            for _ in range(N_ACTION_SETS)]
+    k = len(acts)
+    with torch.no_grad():
+        env.reset()
+        for i in range(WARMUP_STEPS):
+            env.step(acts[i % k])
+        env.reset()
+        steps = resets = t = 0
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        end = t0 + seconds
+        while True:
+            env.step(acts[steps % k])
+            steps += 1
+            t += 1
+            if t == EPISODE_STEPS:
+                env.reset()
+                resets += 1
+                t = 0
+            now = time.perf_counter()
+            if now >= end:
+                break
+    return _row("vmas", "simple_spread", n_agents, num_envs, steps, now - t0, resets,
+                time.process_time() - c0)
+
+
+def _loadavg() -> list[float] | None:
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:  # pragma: no cover - not on every platform
+        return None
+
+
+def _peer_versions() -> dict[str, str | None]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out: dict[str, str | None] = {}
+    for name in ("numba", "torch", "vmas", "mpe2", "pettingzoo"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _thread_settings() -> dict[str, Any]:
+    info: dict[str, Any] = {"cpu_count": os.cpu_count(),
+                            "env": {v: os.environ.get(v) for v in THREAD_ENV_VARS}}
+    try:
+        import numba
+
+        info["numba_threads"] = int(numba.get_num_threads())
+    except Exception:  # pragma: no cover - numba is a dependency
+        info["numba_threads"] = None
+    info["core_threads"] = 1  # serial numba kernels: the core uses one core whatever numba_threads is
+    try:
+        import threadpoolctl
+
+        info["numpy_blas"] = [{k: d.get(k) for k in ("internal_api", "num_threads")}
+                              for d in threadpoolctl.threadpool_info()]
+    except ImportError:
+        info["numpy_blas"] = "threadpoolctl not installed (BLAS is not used by any stepped code)"
+    return info
+
+
+# ------------------------------------------------------------------------------------------ the run
+def run_bench(seconds: float = 2.0, env_counts: Iterable[int] = (1, 64, 1024, 8192),
+              scenarios: Iterable[str] = ("3v3", "10v10"), peers: bool = True,
+              progress: Progress = print) -> dict[str, Any]:
+    """Measure agent-steps per second of the core, the wrapper and (if ``peers``) VMAS and mpe2.
+
+    Args:
+        seconds: wall time of each timed window (one per configuration, warm-up excluded).
+        env_counts: batch sizes for the batched contenders (our core, VMAS).
+        scenarios: our presets; the peers run ``simple_spread`` with the same agent counts.
+        peers: also run VMAS and mpe2 when they import (skipped with a note if not installed).
+        progress: called with one line per finished configuration (None: silent).
+
+    Returns:
+        ``{"provenance", "settings", "results": [row, ...], "notes": [str, ...]}``; each row has
+        what, scenario, agents, num_envs, agent_steps_per_s, steps_timed, seconds (and resets,
+        cpu_seconds).
+    """
+    from .env import make_config
+
+    if not (seconds > 0 and math.isfinite(seconds)):
+        raise ValueError(f"seconds must be a positive number, got {seconds!r}")
+    env_counts = [int(b) for b in env_counts]
+    if not env_counts or min(env_counts) < 1:
+        raise ValueError(f"env_counts must be positive integers, got {env_counts!r}")
+    scenarios = list(scenarios)
+    agents_of = {s: make_config(s).n_uavs for s in scenarios}
+    notes: list[str] = [
+        "agent_steps_per_s = env steps * agents / wall seconds; observations, rewards and the reset of "
+        "each 100-step episode are inside the timed window; action sampling is not (pre-generated, cycled).",
+        "timing: one window of ~`seconds` per configuration after an untimed warm-up (numba compile / load, "
+        f"{WARMUP_STEPS} steps and a reset); the window starts at an episode boundary.",
+        "core: numba kernels are serial, so the core is single-threaded; "
+        "VMAS runs with torch.set_num_threads(1).",
+    ]
+    results: list[dict[str, Any]] = []
+    load_before = _loadavg()
+
+    for s in scenarios:
+        for b in env_counts:
+            row = bench_core(s, b, seconds)
+            results.append(row)
+            _report(progress, row)
+    for s in scenarios:
+        row = bench_wrapper(s, seconds)
+        results.append(row)
+        _report(progress, row)
+
+    torch_threads: dict[str, Any] = {}
+    if peers:
+        try:
+            import torch
+            import vmas  # noqa: F401
+        except ImportError as e:
+            notes.append(f"vmas: not installed ({e}); skipped")
+        else:
+            before = torch.get_num_threads()
+            torch.set_num_threads(1)
+            torch_threads = {"torch_threads": 1, "torch_threads_before": before}
+            try:
+                for n in dict.fromkeys(agents_of.values()):
+                    for b in env_counts:
+                        row = bench_vmas(n, b, seconds)
+                        results.append(row)
+                        _report(progress, row)
+            finally:
+                torch.set_num_threads(before)
+        try:
+            from mpe2 import simple_spread_v3  # noqa: F401
+        except ImportError as e:
+            notes.append(f"mpe2: not installed ({e}); skipped")
+        else:
+            for n in dict.fromkeys(agents_of.values()):
+                row = bench_mpe2(n, seconds)
+                results.append(row)
+                _report(progress, row)
+    else:
+        notes.append("peers: not run (peers=False)")
+
+    short = [f"{r['what']} n={r['agents']} B={r['num_envs']} ({r['steps_timed']} steps)" for r in results
+             if r["steps_timed"] < EPISODE_STEPS]
+    if short:
+        notes.append(f"windows shorter than one {EPISODE_STEPS}-step episode, so no reset was timed "
+                     f"(rate slightly optimistic): {', '.join(short)}")
+    settings = {"seconds": float(seconds), "env_counts": env_counts, "scenarios": scenarios,
+                "agents": agents_of, "peers": bool(peers), "episode_steps": EPISODE_STEPS,
+                "warmup_steps": WARMUP_STEPS, "action_sets": N_ACTION_SETS, "action_seed": ACTION_SEED,
+                "timing": "one window per configuration, time.perf_counter", "versions": _peer_versions(),
+                "threads": {**_thread_settings(), **torch_threads},
+                "loadavg_before": load_before, "loadavg_after": _loadavg()}
+    return {"provenance": provenance(), "settings": settings, "results": results, "notes": notes}
+
+
+# ------------------------------------------------------------------------------------------- output
+def human(x: float) -> str:
+    """A rate in a readable form: 3.71M, 12.5k, 812."""
+    if x is None or not math.isfinite(x):
+        return "n/a"
+    v, suffix = x, ""
+    for scale, name in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(x) >= scale:
+            v, suffix = x / scale, name
+            break
+    if abs(v) >= 100:
+        return f"{v:.0f}{suffix}"
+    if abs(v) >= 10:
+        return f"{v:.1f}{suffix}"
+    return f"{v:.2f}{suffix}" if suffix else f"{v:.1f}"
+
+
+def _ratio(a: float | None, b: float | None) -> str:
+    if a is None or b is None or not (b > 0) or not math.isfinite(a):
+        return "n/a"
+    r = a / b
+    if r >= 100:
+        return f"{r:.0f}x"
+    return f"{r:.1f}x" if r >= 10 else f"{r:.2f}x"
+
+
+def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---:" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def format_table(result: dict[str, Any]) -> str:
+    """Two markdown tables of agent-steps/s: core vs VMAS by (agents, num_envs); wrapper vs mpe2."""
+    rate: dict[tuple[str, int, int], float] = {}
+    for r in result.get("results", []):
+        rate[(r["what"], int(r["agents"]), int(r["num_envs"]))] = float(r["agent_steps_per_s"])
+
+    def get(what: str, n: int, b: int) -> float | None:
+        return rate.get((what, n, b))
+
+    def cell(x: float | None) -> str:
+        return "n/a" if x is None else human(x)
+
+    batched = sorted({(n, b) for (w, n, b) in rate if w in ("core", "vmas")})
+    t1 = _markdown(["agents", "num_envs", "swarmtrack core", "VMAS simple_spread", "core/VMAS"],
+                   [[str(n), str(b), cell(get("core", n, b)), cell(get("vmas", n, b)),
+                     _ratio(get("core", n, b), get("vmas", n, b))] for n, b in batched])
+    single = sorted({n for (w, n, _) in rate if w in ("wrapper", "mpe2")})
+    t2 = _markdown(["agents", "swarmtrack wrapper", "mpe2 simple_spread", "wrapper/mpe2"],
+                   [[str(n), cell(get("wrapper", n, 1)), cell(get("mpe2", n, 1)),
+                     _ratio(get("wrapper", n, 1), get("mpe2", n, 1))] for n in single])
+    parts = ["Agent-steps per second, batched (one CPU thread each):", "", t1, "",
+             "Agent-steps per second, PettingZoo ParallelEnv, one env:", "", t2]
+    notes = [n for n in result.get("notes", []) if "not installed" in n or "not run" in n]
+    if notes:
+        parts += ["", *[f"Note: {n}" for n in notes]]
+    return "\n".join(parts) + "\n"
+
+
+def write_bench(result: dict[str, Any], path: str | os.PathLike = "results/bench.json") -> Path:
+    """Write the result as JSON, atomically (temporary file + rename)."""
+    return atomic_write_json(path, result)

@@ -1,0 +1,163 @@
+"""The `swarmtrack` command line. Every verb fails on bad input with one line and exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .env.config import SCENARIOS, make_config
+
+
+class UsageError(ValueError):
+    """Bad command-line input: reported as one line with exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line instead of argparse's usage block
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
+    """`key=value` strings -> dict; values are read as YAML scalars (1, 0.5, straight, true)."""
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set expects key=value, got {pair!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise UsageError(f"--set {key}: cannot read value {value!r}") from None
+    return out
+
+
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="3v3", help=f"preset: {', '.join(SCENARIOS)} (default 3v3)")
+    p.add_argument("--set", dest="overrides", action="append", metavar="KEY=VALUE",
+                   help="override an environment parameter (repeatable), e.g. --set target_motion=straight")
+    p.add_argument("--seed", type=int, default=None, help="evaluation seed (default 12345)")
+
+
+def _policy(args, cfg):
+    from .policies import make_policy
+
+    if args.stochastic:
+        raise UsageError(f"--stochastic applies to trained policies; {args.policy!r} has one mode")
+    return make_policy(args.policy, cfg, seed=0 if args.seed is None else args.seed)
+
+
+def cmd_evaluate(args) -> int:
+    from .eval import EVAL_SEED, evaluate
+    from .io import atomic_write_json, provenance
+
+    overrides = parse_overrides(args.overrides)
+    cfg = make_config(args.scenario, **overrides)
+    seed = EVAL_SEED if args.seed is None else args.seed
+    result = evaluate(_policy(args, cfg), cfg, scenario=args.scenario, overrides=overrides,
+                      policy_name=args.policy, episodes=args.episodes, seed=seed,
+                      deterministic=not args.stochastic, progress=sys.stderr.isatty())
+    result["provenance"] = provenance()
+    out = Path(args.out) if args.out else Path("eval.json")
+    atomic_write_json(out, result)
+    print(f"{args.policy} on {args.scenario} ({args.episodes} episodes, seed {seed}): "
+          f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "
+          f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
+          f"± {result['return_std']:.1f}")
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_render(args) -> int:
+    from .env.render import save_episode
+    from .eval import EVAL_SEED, record_episode
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".png", ".gif"):
+        raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
+    cfg = make_config(args.scenario, **parse_overrides(args.overrides))
+    history = record_episode(_policy(args, cfg), cfg, seed=EVAL_SEED if args.seed is None else args.seed)
+    save_episode(cfg, history, out)
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_bound(args) -> int:
+    from .eval import EVAL_SEED, run_episodes
+    from .policies import make_policy
+
+    cfg = make_config(args.scenario, **parse_overrides(args.overrides))
+    seed = EVAL_SEED if args.seed is None else args.seed
+    # The targets' paths do not depend on the UAVs (except "evasive"), so any policy gives the bound.
+    metrics = run_episodes(make_policy("oracle", cfg), cfg, episodes=args.episodes, seed=seed)
+    print(f"reachability bound on success_rate for {args.scenario} ({args.episodes} episodes, seed {seed}): "
+          f"{metrics.reachability_bound:.3f}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import format_table, run_bench, write_bench
+
+    result = run_bench(seconds=args.seconds, peers=not args.no_peers,
+                       progress=lambda msg: print(msg, file=sys.stderr))
+    write_bench(result, args.out)
+    print(format_table(result))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = _Parser(prog="swarmtrack", description="Cooperative multi-target tracking by UAV swarms.")
+    parser.add_argument("--version", action="version", version=f"swarmtrack {__version__}")
+    sub = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser, metavar="VERB")
+
+    p = sub.add_parser("evaluate", help="run a policy on fresh episodes, print the metrics, write eval.json")
+    p.add_argument("--policy", required=True, help="random, greedy or oracle")
+    _scenario_args(p)
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
+    p.add_argument("--out", default=None, help="eval.json path (default ./eval.json)")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("render", help="one episode as a trajectory picture (.png) or animation (.gif)")
+    p.add_argument("--policy", required=True, help="random, greedy or oracle")
+    _scenario_args(p)
+    p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
+    p.add_argument("--out", required=True, help="FILE.png or FILE.gif")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("bound", help="the reachability upper bound on success_rate")
+    _scenario_args(p)
+    p.add_argument("--episodes", type=int, default=100)
+    p.set_defaults(func=cmd_bound)
+
+    p = sub.add_parser("bench", help="throughput benchmarks, side by side with VMAS and PettingZoo MPE")
+    p.add_argument("--seconds", type=float, default=2.0, help="timing per measurement")
+    p.add_argument("--no-peers", action="store_true", help="skip VMAS and mpe2")
+    p.add_argument("--out", default="results/bench.json")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except (ValueError, OSError) as exc:  # bad input or an unwritable path: one line, exit 2
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        if not message.startswith("swarmtrack"):
+            message = f"swarmtrack: error: {message}"
+        print(message, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("swarmtrack: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

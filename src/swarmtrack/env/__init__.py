@@ -1,0 +1,25 @@
+"""The tracking environment: batched core, PettingZoo wrapper, presets, metrics and spatial entropy."""
+
+from .config import PARAMETERS, SCENARIOS, EnvConfig, make_config, ser_weight
+from .core import EpisodeOverError, VectorTrackingEnv, compute_observations, compute_rewards, vector_env
+from .entropy import entropy_distance, spatial_entropy
+from .observations import ObsLayout
+from .pettingzoo_env import TrackingParallelEnv, parallel_env
+
+__all__ = [
+    "PARAMETERS",
+    "SCENARIOS",
+    "EnvConfig",
+    "EpisodeOverError",
+    "ObsLayout",
+    "TrackingParallelEnv",
+    "VectorTrackingEnv",
+    "compute_observations",
+    "compute_rewards",
+    "entropy_distance",
+    "make_config",
+    "parallel_env",
+    "ser_weight",
+    "spatial_entropy",
+    "vector_env",
+]

@@ -1,0 +1,175 @@
+"""Environment parameters, the paper's scenario presets, and their validation.
+
+Defaults are the paper's Tables 3 and 4 (Yue et al., Drones 2023, 7(3):150) as fixed in
+``shared/spec/environment.md``; the comments say where the paper is silent and the value is ours.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+TARGET_MOTIONS = ("straight", "random_turn", "evasive")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Every parameter of the tracking Dec-POMDP. Units: metres, seconds, radians."""
+
+    n_uavs: int = 3
+    """n: number of UAVs (agents)."""
+    n_targets: int = 3
+    """m: number of moving targets."""
+    map_size: float = 2000.0
+    """L = d_bound: the map is the square [0, L] x [0, L]; its centre O = (L/2, L/2)."""
+    obs_range: float = 200.0
+    """d_o: a UAV senses (and tracks) targets within this distance."""
+    comm_range: float = 800.0
+    """d_c: UAVs within this distance exchange messages."""
+    safe_distance: float = 400.0
+    """d_s: UAV pairs closer than this are penalised."""
+    uav_speed: float = 60.0
+    """v: constant UAV speed (m/s)."""
+    max_turn_rate: float = math.pi / 6
+    """a_max: bound on the UAV heading rate (rad/s)."""
+    target_speed: float = 40.0
+    """v_T: constant target speed (m/s)."""
+    target_motion: str = "random_turn"
+    """How targets turn: "straight", "random_turn" or "evasive"."""
+    target_max_turn_rate: float = math.pi / 12
+    """w: bound on a target's heading rate for random_turn / evasive (the paper is silent)."""
+    n_actions: int = 5
+    """N_a: discrete heading-rate actions, evenly spread over [-a_max, a_max] (the paper is silent)."""
+    dt: float = 1.0
+    """Time step in seconds (the paper is silent)."""
+    episode_limit: int = 100
+    """T: steps per episode; the episode is truncated after T steps (no terminal states)."""
+    success_steps: int = 70
+    """A UAV succeeds in an episode with MORE than this many tracking steps."""
+    ser_distance: float = 500.0
+    """d_SE: the "equivalent spatial entropy distance" of the SER reward."""
+    ser_anneal_episodes: int = 1000
+    """The SER weight kappa falls linearly from 1 to 0 over this many training episodes."""
+    boundary_scale: float = 1000.0
+    """Metres per unit inside the boundary penalty's exponent (our choice; keeps it dimensionless)."""
+    spawn_fraction: float = 0.25
+    """f: start positions are uniform in the central square of side f * L."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # numpy scalars and integral floats (from YAML or argparse) become plain types
+            object.__setattr__(self, f.name, _coerce(f.name, getattr(self, f.name)))
+        validate(self)
+
+    @property
+    def center(self) -> float:
+        """Both coordinates of the map centre O."""
+        return self.map_size / 2
+
+    def replace(self, **overrides: Any) -> EnvConfig:
+        """A copy with the named parameters changed (validated like the constructor)."""
+        return make_config(self, **overrides)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+_INT_FIELDS = {f.name for f in fields(EnvConfig) if f.type in ("int", int)}
+_FLOAT_FIELDS = {f.name for f in fields(EnvConfig) if f.type in ("float", float)}
+PARAMETERS = tuple(f.name for f in fields(EnvConfig))
+
+
+def _coerce(name: str, value: Any) -> Any:
+    """Accept ints for float parameters, and integral floats (e.g. 3.0 from YAML) for int ones."""
+    if isinstance(value, (bool, np.bool_)):
+        return value  # validate() rejects it with a clear message
+    if isinstance(value, np.generic):
+        value = value.item()
+    if name in _FLOAT_FIELDS and isinstance(value, int):
+        return float(value)
+    if name in _INT_FIELDS and isinstance(value, float) and value.is_integer():
+        return int(value)
+    return value
+
+
+def validate(cfg: EnvConfig) -> None:
+    """Raise ValueError naming the first parameter whose value is impossible."""
+    for name in _INT_FIELDS:
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    for name in _FLOAT_FIELDS:
+        value = getattr(cfg, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    positive = ("map_size", "obs_range", "comm_range", "safe_distance", "uav_speed", "target_speed",
+                "max_turn_rate", "dt", "boundary_scale")
+    for name in positive:
+        if getattr(cfg, name) <= 0:
+            raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)!r}")
+    if cfg.n_uavs < 1:
+        raise ValueError(f"n_uavs must be >= 1, got {cfg.n_uavs}")
+    if cfg.n_targets < 1:
+        raise ValueError(f"n_targets must be >= 1, got {cfg.n_targets}")
+    if cfg.n_actions < 2:
+        raise ValueError(f"n_actions must be >= 2, got {cfg.n_actions}")
+    if cfg.episode_limit < 1:
+        raise ValueError(f"episode_limit must be >= 1, got {cfg.episode_limit}")
+    if cfg.success_steps < 0:  # >= episode_limit is allowed: then no UAV can succeed (bound 0)
+        raise ValueError(f"success_steps must be >= 0, got {cfg.success_steps}")
+    if cfg.ser_anneal_episodes < 1:
+        raise ValueError(f"ser_anneal_episodes must be >= 1, got {cfg.ser_anneal_episodes}")
+    if cfg.target_max_turn_rate < 0:
+        raise ValueError(f"target_max_turn_rate must be >= 0, got {cfg.target_max_turn_rate!r}")
+    if cfg.ser_distance <= cfg.safe_distance:
+        raise ValueError(
+            f"ser_distance must be > safe_distance ({cfg.safe_distance}), got {cfg.ser_distance!r}"
+        )
+    if not 0 < cfg.spawn_fraction <= 1:
+        raise ValueError(f"spawn_fraction must be in (0, 1], got {cfg.spawn_fraction!r}")
+    if cfg.target_motion not in TARGET_MOTIONS:
+        raise ValueError(f"target_motion must be one of {', '.join(TARGET_MOTIONS)}, got {cfg.target_motion!r}")
+
+
+def _preset(n: int, map_size: float, spawn_fraction: float = 0.25) -> EnvConfig:
+    return EnvConfig(n_uavs=n, n_targets=n, map_size=map_size, spawn_fraction=spawn_fraction)
+
+
+# The paper's Table 5 scenarios. The plain presets start everything in the central quarter-side square
+# (the reading under which the paper's figures 7a and 8a are possible); the -uniform twins spawn over
+# the whole map, the other reading of "initialized randomly". See shared/spec/environment.md.
+SCENARIOS: dict[str, EnvConfig] = {
+    "3v3": _preset(3, 2000.0),
+    "5v5": _preset(5, 5000.0),
+    "10v10": _preset(10, 10000.0),
+    "3v3-uniform": _preset(3, 2000.0, 1.0),
+    "5v5-uniform": _preset(5, 5000.0, 1.0),
+    "10v10-uniform": _preset(10, 10000.0, 1.0),
+}
+
+
+def make_config(base: str | EnvConfig = "3v3", **overrides: Any) -> EnvConfig:
+    """The preset (or config) ``base`` with ``overrides`` applied; unknown names raise ValueError."""
+    if isinstance(base, str):
+        if base not in SCENARIOS:
+            raise ValueError(f"unknown scenario {base!r}; known: {', '.join(SCENARIOS)}")
+        base = SCENARIOS[base]
+    unknown = sorted(set(overrides) - set(PARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown environment parameter {unknown[0]!r}; known: {', '.join(PARAMETERS)}")
+    return dataclasses.replace(base, **overrides)
+
+
+def ser_weight(episodes_done: int, cfg: EnvConfig) -> float:
+    """kappa = max(1 - e / ser_anneal_episodes, 0), e = training episodes completed before this one."""
+    if episodes_done < 0:
+        raise ValueError(f"episodes_done must be >= 0, got {episodes_done}")
+    return max(1.0 - episodes_done / cfg.ser_anneal_episodes, 0.0)
+
+
+__all__ = ["EnvConfig", "SCENARIOS", "PARAMETERS", "TARGET_MOTIONS", "make_config", "ser_weight", "validate"]

@@ -1,0 +1,249 @@
+"""The batched core: B independent episodes of the tracking Dec-POMDP stepped at once from arrays.
+
+Conventions (VMAS / Gymnasium vector style): every array has the batch as leading axis; actions are
+ints of shape [B, n]; ``step`` returns ``(obs [B, n, D], reward [B], terminated [B], truncated [B],
+info)`` with ``info`` a dict of arrays. All B episodes run in lockstep (there are no terminal states,
+every episode is truncated after T steps), so ``reset`` resets the whole batch.
+
+Seeding: env b of a batch built with ``seed`` draws its e-th episode from the key
+(seed, domain, b, e) only, so its episodes do not depend on the batch size. ``domain`` separates
+training from evaluation streams: no evaluation episode can repeat a training episode.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import kernels as K
+from .config import EnvConfig, make_config
+from .observations import ObsLayout
+
+SEED_DOMAINS = {"train": 0, "eval": 1}
+RESET_OPTIONS = ("uav_xy", "uav_heading", "target_xy", "target_heading", "kappa")
+
+
+class EpisodeOverError(RuntimeError):
+    """step() was called on a batch whose episodes are finished (or never reset)."""
+
+
+def _params(cfg: EnvConfig) -> np.ndarray:
+    p = np.zeros(K.N_PARAMS)
+    p[K.P_MAP] = cfg.map_size
+    p[K.P_OBS] = cfg.obs_range
+    p[K.P_COMM] = cfg.comm_range
+    p[K.P_SAFE] = cfg.safe_distance
+    p[K.P_V] = cfg.uav_speed
+    p[K.P_AMAX] = cfg.max_turn_rate
+    p[K.P_VT] = cfg.target_speed
+    p[K.P_WT] = cfg.target_max_turn_rate
+    p[K.P_DT] = cfg.dt
+    p[K.P_SER_D] = cfg.ser_distance
+    p[K.P_BSCALE] = cfg.boundary_scale
+    p[K.P_MOTION] = K.MOTION_CODES[cfg.target_motion]
+    p[K.P_NA] = cfg.n_actions
+    return p
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi), leaving angles already inside untouched (bit for bit)."""
+    wrapped = (angle + np.pi) % (2 * np.pi) - np.pi
+    wrapped = np.where(wrapped >= np.pi, wrapped - 2 * np.pi, wrapped)
+    return np.where((angle >= -np.pi) & (angle < np.pi), angle, wrapped)
+
+
+def check_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed) % (1 << 64)
+
+
+class VectorTrackingEnv:
+    """B episodes of n UAVs tracking m targets. See the README for the full signature and shapes."""
+
+    def __init__(self, config: EnvConfig, num_envs: int = 1, seed: int = 0, seed_domain: str = "train"):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if seed_domain not in SEED_DOMAINS:
+            raise ValueError(f"seed_domain must be one of {', '.join(SEED_DOMAINS)}, got {seed_domain!r}")
+        self.config = config
+        self.num_envs = int(num_envs)
+        self.n_uavs, self.n_targets = config.n_uavs, config.n_targets
+        self.n_actions = config.n_actions
+        self.layout = ObsLayout.of(config)
+        self.obs_dim, self.state_dim = self.layout.obs_dim, self.layout.state_dim
+        self.seed_domain = seed_domain
+        self._p = _params(config)
+        self._seed(check_seed(seed))
+        self.t = 0
+        self._needs_reset = True
+        B, n, m = self.num_envs, self.n_uavs, self.n_targets
+        self.uav_xy = np.zeros((B, n, 2))
+        self.uav_heading = np.zeros((B, n))
+        self.last_rate = np.zeros((B, n))  # a(t-1), the heading rate of the last action
+        self.target_xy = np.zeros((B, m, 2))
+        self.target_heading = np.zeros((B, m))
+        self.kappa = np.zeros(B)
+
+    # ------------------------------------------------------------------ seeding
+    def _seed(self, seed: int) -> None:
+        self.seed = seed
+        self._env_keys = K.env_keys(np.uint64(seed), SEED_DOMAINS[self.seed_domain], self.num_envs)
+        self.episode_index = np.zeros(self.num_envs, dtype=np.int64)  # episodes started per env
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start a new episode in every env. Returns (obs [B, n, D], info)."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option {unknown[0]!r}; known: {', '.join(RESET_OPTIONS)}")
+        given = self._check_options(options)  # before any state changes
+        if seed is not None:
+            self._seed(check_seed(seed))
+        self._episode_keys = K.episode_keys(self._env_keys, self.episode_index)
+        self.episode_index += 1
+        uav_xy, uav_heading, target_xy, target_heading = K.draw_start(
+            self._episode_keys, self._p, self.n_uavs, self.n_targets, self.config.spawn_fraction
+        )
+        starts = {"uav_xy": uav_xy, "uav_heading": uav_heading,
+                  "target_xy": target_xy, "target_heading": target_heading}
+        starts.update({k: v for k, v in given.items() if k != "kappa"})
+        self.uav_xy = np.ascontiguousarray(starts["uav_xy"], dtype=np.float64)
+        self.uav_heading = np.ascontiguousarray(starts["uav_heading"], dtype=np.float64)
+        self.target_xy = np.ascontiguousarray(starts["target_xy"], dtype=np.float64)
+        self.target_heading = np.ascontiguousarray(starts["target_heading"], dtype=np.float64)
+        self.last_rate = np.zeros((self.num_envs, self.n_uavs))  # "straight" is rate 0
+        self.kappa = given.get("kappa", np.zeros(self.num_envs))
+        self.t = 0
+        self._needs_reset = False
+        return self.observe(), {"t": 0}
+
+    def _check_options(self, options: dict[str, Any]) -> dict[str, np.ndarray]:
+        B, n, m, L = self.num_envs, self.n_uavs, self.n_targets, self.config.map_size
+        shapes = {"uav_xy": (n, 2), "uav_heading": (n,), "target_xy": (m, 2), "target_heading": (m,),
+                  "kappa": ()}
+        out = {}
+        for name, value in options.items():
+            if value is None:
+                continue
+            try:
+                arr = np.asarray(value, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"reset option {name} must be numeric, got {value!r}") from None
+            shape = shapes[name]
+            if arr.shape == shape:
+                arr = np.broadcast_to(arr, (B, *shape))
+            elif arr.shape != (B, *shape):
+                want = f"{shape}" if B == 1 else f"{shape} or {(B, *shape)}"
+                raise ValueError(f"reset option {name} must have shape {want}, got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"reset option {name} must be finite")
+            if name.endswith("_xy") and (arr.min() < 0 or arr.max() > L):
+                raise ValueError(f"reset option {name} lies outside the map [0, {L:g}]")
+            if name == "kappa" and (arr.min() < 0 or arr.max() > 1):
+                raise ValueError(f"reset option kappa must be in [0, 1], got {value!r}")
+            if name.endswith("_heading"):
+                arr = wrap_angle(arr)
+            out[name] = np.array(arr)
+        return out
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions):
+        """Advance every env by one step. actions: ints [B, n] in [0, n_actions)."""
+        if self._needs_reset:
+            raise EpisodeOverError("the episode is over (or was never started): call reset() first")
+        actions = self._check_actions(actions)
+        B, n, m = self.num_envs, self.n_uavs, self.n_targets
+        bad = K.step_dynamics(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy,
+                              self.target_heading, actions, self._episode_keys, self.t, self._p)
+        if bad >= 0:
+            raise ValueError(f"actions must be in [0, {self.n_actions}), got {actions[bad].tolist()} "
+                             f"in env {bad}")
+        self.t += 1
+        info = {
+            "tracking": np.empty((B, n)), "collision": np.empty((B, n)), "boundary": np.empty((B, n)),
+            "ser": np.empty(B), "nearest_target_distance": np.empty((B, n)),
+            "nearest_uav_distance": np.empty((B, n)), "target_tracked": np.empty((B, m), dtype=np.bool_),
+        }
+        reward = np.empty(B)
+        K.rewards(self.uav_xy, self.target_xy, self.kappa, self._p, info["tracking"], info["collision"],
+                  info["boundary"], info["ser"], reward, info["nearest_target_distance"],
+                  info["nearest_uav_distance"], info["target_tracked"])
+        info["tracked"] = info["tracking"] > 0.0
+        info["kappa"] = self.kappa.copy()
+        info["t"] = self.t
+        truncated = np.full(B, self.t >= self.config.episode_limit)
+        self._needs_reset = bool(truncated[0])
+        return self.observe(), reward, np.zeros(B, dtype=np.bool_), truncated, info
+
+    def _check_actions(self, actions) -> np.ndarray:
+        arr = np.asarray(actions)
+        if arr.shape != (self.num_envs, self.n_uavs):
+            raise ValueError(f"actions must have shape {(self.num_envs, self.n_uavs)}, got {arr.shape}")
+        if arr.dtype.kind not in "iu":
+            if arr.dtype.kind == "f" and np.isnan(arr).any():
+                raise ValueError("actions contain NaN")
+            raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
+        return arr.astype(np.int64, copy=False)
+
+    # ------------------------------------------------------------------ views
+    def observe(self) -> np.ndarray:
+        """Observations of the current state: float32 [B, n, obs_dim] (layout in observations.py)."""
+        obs = np.empty((self.num_envs, self.n_uavs, self.obs_dim), dtype=np.float32)
+        K.observe(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy, self.target_heading,
+                  self._p, obs)
+        return obs
+
+    def state(self) -> np.ndarray:
+        """The global state for critics and mixers: float32 [B, state_dim]."""
+        out = np.empty((self.num_envs, self.state_dim), dtype=np.float32)
+        K.global_state(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy, self.target_heading,
+                       self.t / self.config.episode_limit, self._p, out)
+        return out
+
+    def snapshot(self) -> dict[str, Any]:
+        """Copies of the raw state arrays (batch-first) and the step count t."""
+        return {"uav_xy": self.uav_xy.copy(), "uav_heading": self.uav_heading.copy(),
+                "target_xy": self.target_xy.copy(), "target_heading": self.target_heading.copy(),
+                "t": self.t}
+
+
+def vector_env(scenario: str | EnvConfig = "3v3", num_envs: int = 1, seed: int = 0,
+               seed_domain: str = "train", **overrides: Any) -> VectorTrackingEnv:
+    """The batched core for a named preset (or a config) with parameter overrides."""
+    return VectorTrackingEnv(make_config(scenario, **overrides), num_envs=num_envs, seed=seed,
+                             seed_domain=seed_domain)
+
+
+def _batched(arr: Any, tail: int) -> np.ndarray:
+    a = np.ascontiguousarray(arr, dtype=np.float64)
+    return a[None] if a.ndim == tail else a
+
+
+def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, np.ndarray]:
+    """The reward parts (spec steps 4-5) for given positions, [B, n, 2] and [B, m, 2] (or unbatched).
+
+    Returns tracking, collision, boundary [B, n], ser [B], reward [B] and the distances the metrics use.
+    """
+    uav_xy, target_xy = _batched(uav_xy, 2), _batched(target_xy, 2)
+    B, n, m = uav_xy.shape[0], uav_xy.shape[1], target_xy.shape[1]
+    out = {name: np.empty((B, n)) for name in ("tracking", "collision", "boundary", "nearest_target_distance",
+                                               "nearest_uav_distance")}
+    out.update(ser=np.empty(B), reward=np.empty(B), target_tracked=np.empty((B, m), dtype=np.bool_))
+    K.rewards(uav_xy, target_xy, np.broadcast_to(np.asarray(kappa, dtype=np.float64), (B,)).copy(), _params(cfg),
+              out["tracking"], out["collision"], out["boundary"], out["ser"], out["reward"],
+              out["nearest_target_distance"], out["nearest_uav_distance"], out["target_tracked"])
+    return out
+
+
+def compute_observations(cfg: EnvConfig, uav_xy, uav_heading, target_xy, target_heading,
+                         last_rate=None) -> np.ndarray:
+    """Observations [B, n, obs_dim] of a given state (batched or unbatched inputs)."""
+    uav_xy, target_xy = _batched(uav_xy, 2), _batched(target_xy, 2)
+    uav_heading, target_heading = _batched(uav_heading, 1), _batched(target_heading, 1)
+    last_rate = np.zeros_like(uav_heading) if last_rate is None else _batched(last_rate, 1)
+    obs = np.empty((*uav_heading.shape, ObsLayout.of(cfg).obs_dim), dtype=np.float32)
+    K.observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, _params(cfg), obs)
+    return obs

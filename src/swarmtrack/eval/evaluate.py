@@ -1,0 +1,86 @@
+"""Run a policy on fresh episodes and summarise them as the paper's section-6 metrics (eval.json).
+
+Evaluation episodes come from the core's "eval" seed domain, which no training run draws from, so no
+evaluation episode repeats a training one whatever the two seeds are. SER weight kappa is 0.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..env.config import EnvConfig
+from ..env.core import VectorTrackingEnv
+from ..env.metrics import EpisodeMetrics, EpisodeRecorder
+from ..policies.base import Policy
+
+EVAL_SEED = 12345
+
+
+def _world(env: VectorTrackingEnv, policy: Policy) -> dict[str, Any] | None:
+    return env.snapshot() if getattr(policy, "privileged", False) else None
+
+
+def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int = EVAL_SEED,
+                 progress: bool = False) -> EpisodeMetrics:
+    """`episodes` evaluation episodes stepped together in one batch; their metrics."""
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    env = VectorTrackingEnv(cfg, num_envs=int(episodes), seed=seed, seed_domain="eval")
+    obs, _ = env.reset()
+    policy.reset(env.num_envs)
+    recorder = EpisodeRecorder(cfg)
+    recorder.start(env)
+    steps = range(cfg.episode_limit)
+    if progress:
+        from tqdm import tqdm
+
+        steps = tqdm(steps, desc="evaluating", unit="step", leave=False)
+    for _ in steps:
+        actions = policy.act(obs, _world(env, policy))
+        obs, reward, _, _, info = env.step(actions)
+        recorder.record(env, reward, info)
+    return recorder.summary()
+
+
+def record_episode(policy: Policy, cfg: EnvConfig, seed: int = EVAL_SEED) -> list[dict[str, Any]]:
+    """One evaluation episode as a list of unbatched snapshots, the reset state first (for render)."""
+    env = VectorTrackingEnv(cfg, num_envs=1, seed=seed, seed_domain="eval")
+    obs, _ = env.reset()
+    policy.reset(1)
+
+    def snap() -> dict[str, Any]:
+        return {k: (v[0] if isinstance(v, np.ndarray) else v) for k, v in env.snapshot().items()}
+
+    history = [snap()]
+    for _ in range(cfg.episode_limit):
+        obs, *_ = env.step(policy.act(obs, _world(env, policy)))
+        history.append(snap())
+    return history
+
+
+def evaluate(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides: dict[str, Any], policy_name: str,
+             episodes: int = 100, seed: int = EVAL_SEED, deterministic: bool = True,
+             progress: bool = False) -> dict[str, Any]:
+    """The eval.json record of shared/spec/interface.md for `episodes` fresh episodes."""
+    m = run_episodes(policy, cfg, episodes=episodes, seed=seed, progress=progress)
+    return {
+        "scenario": scenario,
+        "overrides": dict(overrides),
+        "policy": policy_name,
+        "episodes": int(episodes),
+        "seed": int(seed),
+        "deterministic": bool(deterministic),
+        "mean_return": float(m.returns.mean()),
+        "return_std": float(m.returns.std()),
+        "success_rate": m.success_rate,
+        "tracked_targets": float(m.tracked_targets.mean()),
+        "reachability_bound": m.reachability_bound,
+        "mean_uav_target_distance": m.mean_uav_target_distance,
+        "mean_uav_uav_distance": m.mean_uav_uav_distance,
+        "per_episode": [
+            {"return": float(r), "uav_tracking_steps": [int(s) for s in steps], "tracked_targets": int(k)}
+            for r, steps, k in zip(m.returns, m.uav_tracking_steps, m.tracked_targets, strict=True)
+        ],
+    }

@@ -1,0 +1,19 @@
+"""Policies behind one interface: the untrained heuristics here, learned ones from saved runs."""
+
+from __future__ import annotations
+
+from ..env.config import EnvConfig
+from .base import Policy
+from .heuristics import GreedyPolicy, OraclePolicy, RandomPolicy
+
+POLICIES = {"random": RandomPolicy, "greedy": GreedyPolicy, "oracle": OraclePolicy}
+
+
+def make_policy(name: str, cfg: EnvConfig, seed: int = 0) -> Policy:
+    """A heuristic policy by name; unknown names raise ValueError."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")
+    return POLICIES[name](cfg, seed=seed)
+
+
+__all__ = ["POLICIES", "Policy", "make_policy", "GreedyPolicy", "OraclePolicy", "RandomPolicy"]

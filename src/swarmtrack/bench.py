@@ -4,7 +4,7 @@ What is measured: ``agent_steps_per_s = env steps * n_agents / wall seconds``, w
 rewards included (every ``step`` of every simulator here computes them). Episodes are 100 steps long
 and the reset that starts each new episode is inside the timed window, since running episodes needs it.
 
-Contenders, side by side in one run:
+Contenders, side by side in one run (interleaved: each of ours, then its peer, back to back):
 
 * ``core``: ``swarmtrack.env.vector_env`` for every (scenario, num_envs);
 * ``wrapper``: ``swarmtrack.env.pettingzoo_env.parallel_env``, one env, dict actions;
@@ -273,16 +273,7 @@ def run_bench(seconds: float = 2.0, env_counts: Iterable[int] = (1, 64, 1024, 81
     results: list[dict[str, Any]] = []
     load_before = _loadavg()
 
-    for s in scenarios:
-        for b in env_counts:
-            row = bench_core(s, b, seconds)
-            results.append(row)
-            _report(progress, row)
-    for s in scenarios:
-        row = bench_wrapper(s, seconds)
-        results.append(row)
-        _report(progress, row)
-
+    have_vmas = have_mpe2 = False
     torch_threads: dict[str, Any] = {}
     if peers:
         try:
@@ -291,28 +282,45 @@ def run_bench(seconds: float = 2.0, env_counts: Iterable[int] = (1, 64, 1024, 81
         except ImportError as e:
             notes.append(f"vmas: not installed ({e}); skipped")
         else:
-            before = torch.get_num_threads()
-            torch.set_num_threads(1)
-            torch_threads = {"torch_threads": 1, "torch_threads_before": before}
-            try:
-                for n in dict.fromkeys(agents_of.values()):
-                    for b in env_counts:
-                        row = bench_vmas(n, b, seconds)
-                        results.append(row)
-                        _report(progress, row)
-            finally:
-                torch.set_num_threads(before)
+            have_vmas = True
         try:
             from mpe2 import simple_spread_v3  # noqa: F401
         except ImportError as e:
             notes.append(f"mpe2: not installed ({e}); skipped")
         else:
-            for n in dict.fromkeys(agents_of.values()):
-                row = bench_mpe2(n, seconds)
-                results.append(row)
-                _report(progress, row)
+            have_mpe2 = True
     else:
         notes.append("peers: not run (peers=False)")
+
+    def record(row: dict[str, Any]) -> None:
+        results.append(row)
+        _report(progress, row)
+
+    # Interleaved (ours, then the peer on the same agent count and batch size, back to back), so that a
+    # ratio compares two windows a few seconds apart even when the machine's speed drifts.
+    before = None
+    if have_vmas:
+        before = torch.get_num_threads()
+        torch.set_num_threads(1)
+        torch_threads = {"torch_threads": 1, "torch_threads_before": before}
+    try:
+        peer_done: set[tuple[str, int, int]] = set()
+        for s in scenarios:
+            n = agents_of[s]
+            for b in env_counts:
+                record(bench_core(s, b, seconds))
+                if have_vmas and ("vmas", n, b) not in peer_done:
+                    peer_done.add(("vmas", n, b))
+                    record(bench_vmas(n, b, seconds))
+        for s in scenarios:
+            n = agents_of[s]
+            record(bench_wrapper(s, seconds))
+            if have_mpe2 and ("mpe2", n, 1) not in peer_done:
+                peer_done.add(("mpe2", n, 1))
+                record(bench_mpe2(n, seconds))
+    finally:
+        if before is not None:
+            torch.set_num_threads(before)
 
     short = [f"{r['what']} n={r['agents']} B={r['num_envs']} ({r['steps_timed']} steps)" for r in results
              if r["steps_timed"] < EPISODE_STEPS]

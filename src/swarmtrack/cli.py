@@ -103,9 +103,18 @@ def cmd_bench(args) -> int:
 
     result = run_bench(seconds=args.seconds, peers=not args.no_peers,
                        progress=lambda msg: print(msg, file=sys.stderr))
+    from .io import atomic_write_bytes
+
+    table = format_table(result)
+    prov = result["provenance"]
+    machine = prov["machine"]
+    header = (f"# swarmtrack bench\n\nMade by `swarmtrack bench` at commit {prov['commit']} on {machine['cpu']} "
+              f"({machine['cores']} cores), agent-steps per second.\n\n")
     write_bench(result, args.out)
-    print(format_table(result))
-    print(f"wrote {args.out}")
+    md = Path(args.out).with_suffix(".md")
+    atomic_write_bytes(md, (header + table + "\n").encode())
+    print(table)
+    print(f"wrote {args.out} and {md}")
     return 0
 
 

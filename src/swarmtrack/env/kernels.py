@@ -58,7 +58,9 @@ def uniform01(key, stream, counter, lane):
 
 @njit(cache=True, inline="always")
 def wrap_angle(a):
-    """Wrap to [-pi, pi)."""
+    """Wrap to [-pi, pi); angles already inside are returned unchanged (the common case, and fast)."""
+    if -PI <= a < PI:
+        return a
     r = (a + PI) % TWO_PI - PI
     if r >= PI:  # guards the rounding of (tiny negative) % 2pi to exactly 2pi
         r -= TWO_PI
@@ -183,6 +185,7 @@ def rewards(uav_xy, target_xy, kappa, p, tracking, collision, boundary, ser, rew
     m = target_xy.shape[1]
     L, d_o, d_c, d_s = p[P_MAP], p[P_OBS], p[P_COMM], p[P_SAFE]
     d_se, scale = p[P_SER_D], p[P_BSCALE]
+    d_o2 = d_o * d_o
     c = 0.5 * L
     for b in range(B):
         for k in range(m):
@@ -195,9 +198,10 @@ def rewards(uav_xy, target_xy, kappa, p, tracking, collision, boundary, ser, rew
             best_r, near = 0.0, np.inf
             for k in range(m):
                 dx, dy = target_xy[b, k, 0] - ux, target_xy[b, k, 1] - uy
-                d = math.sqrt(dx * dx + dy * dy)
+                d2 = dx * dx + dy * dy
+                d = math.sqrt(d2)
                 near = min(near, d)
-                if d <= d_o:
+                if d2 <= d_o2:  # the same test as observe(): tracked iff the target is in the observation
                     best_r = max(best_r, (d_o - d) / d_o + 1.0)
                     target_seen[b, k] = True
             # collision_i = min_{j != i} c_ij, c_ij = (d_ij - d_s)/d_s - 0.5 within d_s, else 0
@@ -234,6 +238,7 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
     m = target_heading.shape[1]
     L, d_o, d_c = p[P_MAP], p[P_OBS], p[P_COMM]
     v, vt, amax = p[P_V], p[P_VT], p[P_AMAX]
+    d_o2, d_c2 = d_o * d_o, d_c * d_c  # compare squared distances: no sqrt per pair
     half = 0.5 * L
     t0 = 4
     u0 = t0 + 5 * m
@@ -248,7 +253,7 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
             for k in range(m):
                 base = t0 + 5 * k
                 dx, dy = target_xy[b, k, 0] - ux, target_xy[b, k, 1] - uy
-                if math.sqrt(dx * dx + dy * dy) <= d_o:
+                if dx * dx + dy * dy <= d_o2:
                     psi = target_heading[b, k]
                     o[base] = 1.0
                     o[base + 1] = dx / d_o
@@ -265,7 +270,7 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
                 base = u0 + 6 * slot
                 slot += 1
                 dx, dy = uav_xy[b, j, 0] - ux, uav_xy[b, j, 1] - uy
-                if math.sqrt(dx * dx + dy * dy) <= d_c:
+                if dx * dx + dy * dy <= d_c2:
                     pj = uav_heading[b, j]
                     o[base] = 1.0
                     o[base + 1] = dx / d_c

@@ -11,16 +11,18 @@ from swarmtrack.policies import POLICIES, make_policy
 from swarmtrack.policies.base import intercept_time, pursuit_heading, steer
 
 
+@pytest.mark.parametrize("overrides", [{}, {"n_uavs": 1, "n_targets": 1}, {"n_uavs": 4, "n_targets": 2}])
 @pytest.mark.parametrize("name", sorted(POLICIES))
-def test_policy_interface(name):
-    cfg = make_config("3v3")
+def test_policy_interface(name, overrides):
+    cfg = make_config("3v3", **overrides)
+    n = cfg.n_uavs
     env = vector_env(cfg, num_envs=4)
     obs, _ = env.reset()
     policy = make_policy(name, cfg)
     policy.reset(4)
     world = env.snapshot() if policy.privileged else None
     actions = policy.act(obs, world)
-    assert actions.shape == (4, 3) and actions.dtype.kind == "i"
+    assert actions.shape == (4, n) and actions.dtype.kind == "i"
     assert actions.min() >= 0 and actions.max() < cfg.n_actions
     env.step(actions)
 

@@ -35,35 +35,56 @@ def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
     return out
 
 
-def _scenario_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenario", default="3v3", help=f"preset: {', '.join(SCENARIOS)} (default 3v3)")
+def _scenario_args(p: argparse.ArgumentParser, seed_help: str = "evaluation seed (default 12345)") -> None:
+    p.add_argument("--scenario", default=None, help=f"preset: {', '.join(SCENARIOS)} (default 3v3, or the run's)")
     p.add_argument("--set", dest="overrides", action="append", metavar="KEY=VALUE",
                    help="override an environment parameter (repeatable), e.g. --set target_motion=straight")
-    p.add_argument("--seed", type=int, default=None, help="evaluation seed (default 12345)")
+    p.add_argument("--seed", type=int, default=None, help=seed_help)
 
 
-def _policy(args, cfg):
-    from .policies import make_policy
+def _policy(args):
+    """(policy, env config, scenario, overrides, name) for --policy NAME or a trained RUN_DIR."""
+    overrides = parse_overrides(args.overrides)
+    seed = 0 if args.seed is None else args.seed
+    if (args.run_dir is None) == (args.policy is None):
+        raise UsageError("give either RUN_DIR or --policy NAME")
+    if args.policy is not None:
+        from .policies import make_policy
 
-    if args.stochastic:
-        raise UsageError(f"--stochastic applies to trained policies; {args.policy!r} has one mode")
-    return make_policy(args.policy, cfg, seed=0 if args.seed is None else args.seed)
+        if args.stochastic:
+            raise UsageError(f"--stochastic applies to trained policies; {args.policy!r} has one mode")
+        scenario = args.scenario or "3v3"
+        cfg = make_config(scenario, **overrides)
+        return make_policy(args.policy, cfg, seed=seed), cfg, scenario, overrides, args.policy
+    from .train import load_trained_policy
+    from .train.loop import env_spec
+
+    spec, policy = load_trained_policy(args.run_dir, deterministic=not args.stochastic, seed=seed)
+    scenario = args.scenario or spec.scenario
+    overrides = {**(spec.env_overrides if args.scenario is None else {}), **overrides}
+    cfg = make_config(scenario, **overrides)
+    trained, wanted = env_spec(spec.env_config), env_spec(cfg)
+    if (trained.n_agents, trained.n_actions, trained.obs_dim) != (wanted.n_agents, wanted.n_actions, wanted.obs_dim):
+        raise UsageError(f"the policy in {args.run_dir} was trained on {spec.scenario} "
+                         f"({trained.n_agents} UAVs, {spec.env_config.n_targets} targets); it cannot act on "
+                         f"{scenario} with these settings")
+    return policy, cfg, scenario, overrides, str(args.run_dir)
 
 
 def cmd_evaluate(args) -> int:
     from .eval import EVAL_SEED, evaluate
     from .io import atomic_write_json, provenance
 
-    overrides = parse_overrides(args.overrides)
-    cfg = make_config(args.scenario, **overrides)
+    policy, cfg, scenario, overrides, name = _policy(args)
     seed = EVAL_SEED if args.seed is None else args.seed
-    result = evaluate(_policy(args, cfg), cfg, scenario=args.scenario, overrides=overrides,
-                      policy_name=args.policy, episodes=args.episodes, seed=seed,
-                      deterministic=not args.stochastic, progress=sys.stderr.isatty())
+    result = evaluate(policy, cfg, scenario=scenario, overrides=overrides, policy_name=name,
+                      episodes=args.episodes, seed=seed, deterministic=not args.stochastic,
+                      progress=sys.stderr.isatty())
     result["provenance"] = provenance()
-    out = Path(args.out) if args.out else Path("eval.json")
+    default = Path(args.run_dir) / "eval.json" if args.run_dir else Path("eval.json")
+    out = Path(args.out) if args.out else default
     atomic_write_json(out, result)
-    print(f"{args.policy} on {args.scenario} ({args.episodes} episodes, seed {seed}): "
+    print(f"{name} on {scenario} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "
           f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
           f"± {result['return_std']:.1f}")
@@ -78,10 +99,34 @@ def cmd_render(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".png", ".gif"):
         raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
-    cfg = make_config(args.scenario, **parse_overrides(args.overrides))
-    history = record_episode(_policy(args, cfg), cfg, seed=EVAL_SEED if args.seed is None else args.seed)
+    policy, cfg, *_ = _policy(args)
+    history = record_episode(policy, cfg, seed=EVAL_SEED if args.seed is None else args.seed)
     save_episode(cfg, history, out)
     print(f"wrote {out}")
+    return 0
+
+
+def cmd_train(args) -> int:
+    from .train import Run, RunSpec
+
+    if args.resume:
+        if args.algo or args.overrides or args.steps is not None:
+            raise UsageError("--resume continues a run as configured; give no --algo, --steps or --set with it")
+        run = Run.resume(Path(args.resume))
+        print(f"resuming {args.resume} at {run.env_steps} of {run.spec.train.total_steps} steps", file=sys.stderr)
+    else:
+        if not args.algo:
+            raise UsageError("train needs --algo (or --resume RUN_DIR)")
+        scenario = args.scenario or "3v3"
+        seed = 0 if args.seed is None else args.seed
+        spec = RunSpec.from_settings(args.algo, scenario, seed, parse_overrides(args.overrides), args.steps)
+        out = Path(args.out) if args.out else Path("runs") / f"{args.algo}_{scenario}_seed{seed}"
+        run = Run.create(out, spec)
+        print(f"training {args.algo} on {scenario} (seed {seed}, {spec.train.total_steps} steps) in {out}",
+              file=sys.stderr)
+    run.train(progress=not args.no_progress)
+    print(f"done: {run.env_steps} steps, {run.episodes} episodes, {run.wall_time:.0f} s of training; "
+          f"metrics in {run.dir / 'metrics.csv'}")
     return 0
 
 
@@ -89,6 +134,7 @@ def cmd_bound(args) -> int:
     from .eval import EVAL_SEED, run_episodes
     from .policies import make_policy
 
+    args.scenario = args.scenario or "3v3"
     cfg = make_config(args.scenario, **parse_overrides(args.overrides))
     seed = EVAL_SEED if args.seed is None else args.seed
     # The targets' paths do not depend on the UAVs (except "evasive"), so any policy gives the bound.
@@ -120,13 +166,24 @@ def cmd_bench(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
+    from .algos import ALGOS
 
     parser = _Parser(prog="swarmtrack", description="Cooperative multi-target tracking by UAV swarms.")
     parser.add_argument("--version", action="version", version=f"swarmtrack {__version__}")
     sub = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser, metavar="VERB")
 
+    p = sub.add_parser("train", help="train a learner; --resume RUN_DIR continues an interrupted run")
+    p.add_argument("--algo", default=None, help=f"one of {', '.join(ALGOS)}")
+    _scenario_args(p, seed_help="training seed (default 0): fixes everything")
+    p.add_argument("--steps", type=int, default=None, help="environment steps (default 1,005,000)")
+    p.add_argument("--out", default=None, help="run folder (default runs/ALGO_SCENARIO_seedN)")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue this run from its last checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
     p = sub.add_parser("evaluate", help="run a policy on fresh episodes, print the metrics, write eval.json")
-    p.add_argument("--policy", required=True, help="random, greedy or oracle")
+    p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
+    p.add_argument("--policy", default=None, help="random, greedy or oracle (instead of RUN_DIR)")
     _scenario_args(p)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
@@ -134,7 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("render", help="one episode as a trajectory picture (.png) or animation (.gif)")
-    p.add_argument("--policy", required=True, help="random, greedy or oracle")
+    p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
+    p.add_argument("--policy", default=None, help="random, greedy or oracle (instead of RUN_DIR)")
     _scenario_args(p)
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
     p.add_argument("--out", required=True, help="FILE.png or FILE.gif")

@@ -79,6 +79,8 @@ class GreedyPolicy:
         th = np.take_along_axis(t_heading, choice[..., None], -1)[..., 0]
         desired = np.where(pursue, pursuit_heading(rel, th, heading, cfg),
                            ring_search_heading(xy, cfg, self.search_radius))
+        if cfg.n_uavs == 1:
+            return steer(heading, desired, cfg)
         # turn away from a teammate inside the safe distance while searching
         m_dist = np.where(mate_seen, np.sqrt((m_rel**2).sum(-1)), np.inf)
         nearest = m_dist.argmin(-1)

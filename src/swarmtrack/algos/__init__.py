@@ -1,0 +1,35 @@
+"""The learners, by name. A new learner is one file with a config dataclass and a class, and one line here."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .fmasac import FMASAC, FMASACConfig
+
+
+@dataclass(frozen=True)
+class AlgoEntry:
+    learner: type
+    config: type
+    overrides: dict[str, Any] = field(default_factory=dict)  # algo-config fields changed by this entry
+    train_overrides: dict[str, Any] = field(default_factory=dict)  # training-config fields changed
+    about: str = ""
+
+
+ALGOS: dict[str, AlgoEntry] = {
+    "fmasac": AlgoEntry(FMASAC, FMASACConfig, about="factored multi-agent soft actor-critic (the paper's)"),
+    "fmasac-fixed-alpha": AlgoEntry(FMASAC, FMASACConfig, {"learn_alpha": False},
+                                    about="ablation: the temperature is never updated"),
+    "fmasac-no-ser": AlgoEntry(FMASAC, FMASACConfig, train_overrides={"use_ser": False},
+                               about="ablation: SER weight kappa = 0 throughout training"),
+}
+
+
+def algo_entry(name: str) -> AlgoEntry:
+    if name not in ALGOS:
+        raise ValueError(f"unknown algo {name!r}; known: {', '.join(ALGOS)}")
+    return ALGOS[name]
+
+
+__all__ = ["ALGOS", "AlgoEntry", "FMASAC", "FMASACConfig", "algo_entry"]

@@ -1,0 +1,84 @@
+"""What every learner provides, and the recurrent policy that acts for a trained actor.
+
+A learner is built from the environment's sizes and its own config dataclass, and has a small
+interface (BenchMARL's shape): ``policy(deterministic)`` for acting, ``update(batch)`` for one
+gradient step on a sampled batch (returning named losses), ``on_episodes(total)`` for schedules
+counted in episodes, and ``state_dict`` / ``load_state_dict`` for checkpoints. Capability flags say
+how the training loop must feed it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from ..nn import RecurrentAgentNet, agent_inputs
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """The sizes a learner is built from."""
+
+    n_agents: int
+    n_actions: int
+    obs_dim: int
+    state_dim: int
+    episode_limit: int
+
+    @property
+    def input_dim(self) -> int:
+        return self.obs_dim + self.n_actions + self.n_agents
+
+
+class Learner(Protocol):
+    name: str
+    off_policy: bool  # trains from a replay buffer of episodes (else from fresh episodes)
+    centralised_critic: bool
+
+    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy: ...
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]: ...
+
+    def on_episodes(self, episodes_done: int) -> None: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+class RecurrentPolicy:
+    """Decentralised acting with a GRU actor: each UAV's action depends on its own history only.
+
+    Implements the ``swarmtrack.policies.Policy`` interface, so trained and untrained policies are
+    evaluated and rendered by the same code.
+    """
+
+    privileged = False
+
+    def __init__(self, actor: RecurrentAgentNet, spec: EnvSpec, deterministic: bool, seed: int = 0,
+                 name: str = "trained"):
+        self.actor, self.spec, self.deterministic, self.name = actor, spec, deterministic, name
+        self.generator = torch.Generator().manual_seed(int(seed))
+        self.hidden: torch.Tensor | None = None
+        self.last_action: torch.Tensor | None = None
+
+    def reset(self, num_envs: int) -> None:
+        self.hidden = self.actor.initial_state(num_envs * self.spec.n_agents)
+        self.last_action = torch.full((num_envs, self.spec.n_agents), -1, dtype=torch.long)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
+        x = agent_inputs(torch.as_tensor(obs), self.last_action, self.spec.n_actions)  # [B, n, in]
+        logits, self.hidden = self.actor(x.unsqueeze(1), self.hidden)
+        logits = logits[:, 0]  # [B, n, N_a]
+        if self.deterministic:
+            action = logits.argmax(-1)
+        else:
+            probs = F.softmax(logits, -1).reshape(-1, self.spec.n_actions)
+            action = torch.multinomial(probs, 1, generator=self.generator).reshape(logits.shape[:-1])
+        self.last_action = action
+        return action.numpy()

@@ -1,0 +1,56 @@
+"""Replay buffer of whole episodes (the paper's buffer of 5000 and minibatch of 64 count episodes).
+
+Plain preallocated numpy arrays, a ring over episodes, sampled with the run's own generator. Saved
+and loaded as one ``.npz`` (no pickle) so that a resumed run continues from the same buffer.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+FIELDS = ("obs", "state", "actions", "reward")
+
+
+class EpisodeBuffer:
+    def __init__(self, capacity: int, episode_limit: int, n_agents: int, obs_dim: int, state_dim: int):
+        T = episode_limit
+        self.capacity = capacity
+        self.data = {
+            "obs": np.zeros((capacity, T + 1, n_agents, obs_dim), dtype=np.float32),
+            "state": np.zeros((capacity, T + 1, state_dim), dtype=np.float32),
+            "actions": np.zeros((capacity, T, n_agents), dtype=np.int64),
+            "reward": np.zeros((capacity, T), dtype=np.float32),
+        }
+        self.size = 0
+        self.next = 0  # ring position
+
+    def add(self, episodes: dict[str, np.ndarray]) -> None:
+        """Add a batch of whole episodes: obs [E, T+1, n, D], state [E, T+1, S], actions [E, T, n], reward [E, T]."""
+        count = episodes["reward"].shape[0]
+        idx = (self.next + np.arange(count)) % self.capacity
+        for key in FIELDS:
+            self.data[key][idx] = episodes[key]
+        self.next = int((self.next + count) % self.capacity)
+        self.size = int(min(self.size + count, self.capacity))
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        idx = rng.integers(0, self.size, size=batch_size)
+        return {key: torch.from_numpy(self.data[key][idx]) for key in FIELDS}
+
+    def save(self, path: Path) -> None:
+        with open(path, "wb") as f:
+            np.savez(f, size=self.size, next=self.next, **{k: v[: self.size] for k, v in self.data.items()})
+
+    def load(self, path: Path) -> None:
+        with np.load(path, allow_pickle=False) as z:
+            size = int(z["size"])
+            if size > self.capacity:
+                raise ValueError(f"{path}: buffer of {size} episodes exceeds the capacity {self.capacity}")
+            for key in FIELDS:
+                if z[key].shape[1:] != self.data[key].shape[1:]:
+                    raise ValueError(f"{path}: {key} has shape {z[key].shape[1:]}, expected {self.data[key].shape[1:]}")
+                self.data[key][:size] = z[key]
+            self.size, self.next = size, int(z["next"])

@@ -1,0 +1,74 @@
+"""Atomic checkpoints: a kill at any moment leaves the last complete one loadable.
+
+Each checkpoint is a folder ``checkpoints/step_<env_steps>/`` holding ``state.pt`` (tensors and plain
+Python values only, loaded with ``torch.load(weights_only=True)``, which executes no code) and,
+optionally, ``buffer.npz`` (loaded with ``allow_pickle=False``). It is written under a temporary name
+and renamed into place in one step, then ``checkpoints/latest`` is replaced atomically. Loading
+trusts only complete folders, so a half-written one is never read.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from ..io import atomic_write_bytes
+
+STATE_FILE = "state.pt"
+BUFFER_FILE = "buffer.npz"
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def save_checkpoint(run_dir: Path, env_steps: int, state: dict[str, Any], buffer=None, keep: int = 2) -> Path:
+    root = Path(run_dir) / "checkpoints"
+    root.mkdir(parents=True, exist_ok=True)
+    final = root / f"step_{env_steps:09d}"
+    tmp = root / f".{final.name}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    with open(tmp / STATE_FILE, "wb") as f:
+        torch.save(state, f)
+        f.flush()
+        os.fsync(f.fileno())
+    if buffer is not None:
+        buffer.save(tmp / BUFFER_FILE)
+    _fsync_dir(tmp)
+    if final.exists():  # the same step saved again (e.g. at the end): replace it whole
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    _fsync_dir(root)
+    atomic_write_bytes(root / "latest", (final.name + "\n").encode())
+    older = sorted(p for p in root.glob("step_*") if p != final)
+    for old in older[: max(len(older) - (keep - 1), 0)]:  # keep the newest `keep`, this one included
+        shutil.rmtree(old, ignore_errors=True)
+    return final
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    """The newest complete checkpoint folder, or None."""
+    root = Path(run_dir) / "checkpoints"
+    pointer = root / "latest"
+    if pointer.exists():
+        candidate = root / pointer.read_text().strip()
+        if (candidate / STATE_FILE).exists():
+            return candidate
+    complete = sorted(p for p in root.glob("step_*") if (p / STATE_FILE).exists())
+    return complete[-1] if complete else None
+
+
+def load_state(checkpoint: Path) -> dict[str, Any]:
+    try:
+        return torch.load(checkpoint / STATE_FILE, map_location="cpu", weights_only=True)
+    except Exception as exc:  # a corrupt or foreign file: say so in one line
+        raise ValueError(f"cannot load checkpoint {checkpoint / STATE_FILE}: {exc}") from None

@@ -1,0 +1,115 @@
+"""The training settings of a run, and ``key=value`` overrides resolved onto the three config dataclasses.
+
+A run is fully described by (scenario + environment overrides, algo + algo config, train config);
+``config.yaml`` in the run folder holds all three with the package version and git commit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from ..env.config import PARAMETERS as ENV_PARAMETERS
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The experiment loop's settings; the defaults are the paper's protocol (Table 4)."""
+
+    total_steps: int = 1_005_000
+    """Environment steps to train for (Table 4: max steps 1,005,000)."""
+    num_envs: int = 8
+    """Episodes collected in parallel per rollout (batched core)."""
+    batch_size: int = 64
+    """Episodes per minibatch (Table 4)."""
+    buffer_size: int = 5000
+    """Replay buffer capacity in episodes (Table 4)."""
+    updates_per_episode: float = 0.5
+    """Gradient steps per collected episode (not in the paper; chosen for CPU time, see the README)."""
+    use_ser: bool = True
+    """Add the SER reward with kappa annealed over training episodes (False: fmasac-no-ser)."""
+    eval_interval: int = 25_000
+    """Environment steps between evaluations (a row of metrics.csv)."""
+    eval_episodes: int = 32
+    """Held-out greedy episodes per evaluation during training."""
+    checkpoint_interval: int = 50_000
+    """Environment steps between checkpoints (one is always written at the end)."""
+    keep_checkpoints: int = 2
+    """Checkpoints kept on disk (the newest ones)."""
+    save_buffer: bool = True
+    """Save the replay buffer in checkpoints, so resume continues exactly (large for 10v10)."""
+    threads: int = 1
+    """torch threads for this process (one per worker: measured faster than sharing two cores)."""
+
+    def __post_init__(self) -> None:
+        positive = ("total_steps", "num_envs", "batch_size", "buffer_size", "eval_interval", "eval_episodes",
+                    "checkpoint_interval", "keep_checkpoints", "threads")
+        for name in positive:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"train.{name} must be a positive integer, got {value!r}")
+        if not self.updates_per_episode > 0:
+            raise ValueError(f"train.updates_per_episode must be > 0, got {self.updates_per_episode!r}")
+        if self.batch_size > self.buffer_size:
+            raise ValueError("train.batch_size must not exceed train.buffer_size")
+
+
+@dataclass
+class Overrides:
+    """``--set`` values sorted by the config they belong to."""
+
+    env: dict[str, Any] = field(default_factory=dict)
+    algo: dict[str, Any] = field(default_factory=dict)
+    train: dict[str, Any] = field(default_factory=dict)
+
+
+def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
+    """Sort ``key=value`` pairs onto env / algo / train. Keys may carry the section (``algo.actor_lr``);
+    a bare key must name exactly one field. Unknown keys raise ValueError."""
+    sections = {"env": set(ENV_PARAMETERS), "algo": {f.name for f in fields(algo_config)},
+                "train": {f.name for f in fields(TrainConfig)}}
+    out = Overrides()
+    for key, value in values.items():
+        section, _, name = key.rpartition(".")
+        if section:
+            if section not in sections:
+                raise ValueError(f"unknown config section {section!r} in {key!r}; use env., algo. or train.")
+            if name not in sections[section]:
+                raise ValueError(f"unknown {section} setting {name!r}")
+        else:
+            owners = [s for s, names in sections.items() if name in names]
+            if not owners:
+                raise ValueError(f"unknown setting {name!r} (not an env, algo or train field)")
+            if len(owners) > 1:
+                raise ValueError(f"setting {name!r} is ambiguous: write {' or '.join(f'{s}.{name}' for s in owners)}")
+            section = owners[0]
+        getattr(out, section)[name] = value
+    return out
+
+
+def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
+    """A config dataclass from overrides, with types checked (ints for ints, numbers for floats)."""
+    base = base if base is not None else config_type()
+    typed = {}
+    for f in fields(config_type):
+        if f.name not in values:
+            continue
+        value, kind = values[f.name], str(f.type)
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ValueError(f"{f.name} must be true or false, got {value!r}")
+        elif kind == "int":
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ValueError(f"{f.name} must be an integer, got {value!r}")
+        elif kind.startswith("float"):
+            if value is None and "None" in kind:
+                pass
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{f.name} must be a number, got {value!r}")
+            else:
+                value = float(value)
+        typed[f.name] = value
+    return dataclasses.replace(base, **typed)

@@ -1,0 +1,243 @@
+"""The experiment loop every learner shares: collect episodes, update, evaluate, log, checkpoint, resume.
+
+A run folder holds ``config.yaml`` (every setting, the package version and git commit),
+``metrics.csv``, TensorBoard events under ``tb/`` and ``checkpoints/``. ``Run.create`` starts one,
+``Run.resume`` continues one from its last checkpoint with networks, optimisers, temperature,
+counters, random states and (unless ``save_buffer`` was off) the replay buffer, so a resumed run
+continues where the killed one stood.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from ..algos import algo_entry
+from ..algos.base import EnvSpec
+from ..env.config import EnvConfig, make_config, ser_weight
+from ..env.core import VectorTrackingEnv
+from ..eval.evaluate import run_episodes
+from ..io import atomic_write_bytes, provenance
+from .buffer import EpisodeBuffer
+from .checkpoint import BUFFER_FILE, latest_checkpoint, load_state, save_checkpoint
+from .config import TrainConfig, build, split_overrides
+from .logger import RunLogger
+from .rollout import collect_episodes
+
+VALIDATION_SEED = 54321  # evaluations during training; final held-out evaluations use EVAL_SEED
+TRAIN_WINDOW = 80  # episodes in the training success window (the paper's)
+
+
+@dataclass
+class RunSpec:
+    """What a run is: enough to rebuild it from config.yaml."""
+
+    algo: str
+    scenario: str
+    seed: int
+    env_overrides: dict[str, Any]
+    algo_config: Any
+    train: TrainConfig
+
+    @property
+    def env_config(self) -> EnvConfig:
+        return make_config(self.scenario, **self.env_overrides)
+
+    def to_yaml(self) -> str:
+        record = {"algo": self.algo, "scenario": self.scenario, "seed": self.seed,
+                  "env_overrides": self.env_overrides, "env": self.env_config.to_dict(),
+                  "algo_config": dataclasses.asdict(self.algo_config), "train": dataclasses.asdict(self.train),
+                  "provenance": provenance()}
+        return yaml.safe_dump(record, sort_keys=False)
+
+    @classmethod
+    def from_settings(cls, algo: str, scenario: str, seed: int, settings: dict[str, Any],
+                      total_steps: int | None = None) -> RunSpec:
+        entry = algo_entry(algo)
+        over = split_overrides(settings, entry.config)
+        algo_cfg = build(entry.config, {**entry.overrides, **over.algo})
+        train_values = {**entry.train_overrides, **over.train}
+        if total_steps is not None:
+            train_values["total_steps"] = total_steps
+        train_cfg = build(TrainConfig, train_values)
+        make_config(scenario, **over.env)  # validate now, before anything is written
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        return cls(algo, scenario, seed, over.env, algo_cfg, train_cfg)
+
+    @classmethod
+    def load(cls, run_dir: Path) -> RunSpec:
+        path = Path(run_dir) / "config.yaml"
+        if not path.exists():
+            raise ValueError(f"{run_dir} is not a run folder (no config.yaml)")
+        try:
+            record = yaml.safe_load(path.read_text())
+            entry = algo_entry(record["algo"])
+            return cls(record["algo"], record["scenario"], int(record["seed"]), dict(record["env_overrides"] or {}),
+                       build(entry.config, record["algo_config"]), build(TrainConfig, record["train"]))
+        except (KeyError, TypeError, yaml.YAMLError) as exc:
+            raise ValueError(f"{path}: not a valid run config ({exc})") from None
+
+
+def env_spec(cfg: EnvConfig) -> EnvSpec:
+    probe = VectorTrackingEnv(cfg, num_envs=1)
+    return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit)
+
+
+def make_learner(spec: RunSpec):
+    entry = algo_entry(spec.algo)
+    learner = entry.learner(env_spec(spec.env_config), spec.algo_config, seed=spec.seed)
+    learner.name = spec.algo
+    return learner
+
+
+class Run:
+    """One training run in a folder."""
+
+    def __init__(self, run_dir: Path, spec: RunSpec):
+        self.dir, self.spec = Path(run_dir), spec
+        cfg, tc = spec.env_config, spec.train
+        torch.set_num_threads(tc.threads)
+        self.learner = make_learner(spec)
+        es = env_spec(cfg)
+        self.env = VectorTrackingEnv(cfg, num_envs=tc.num_envs, seed=spec.seed, seed_domain="train")
+        self.buffer = EpisodeBuffer(tc.buffer_size, cfg.episode_limit, es.n_agents, es.obs_dim, es.state_dim)
+        self.rng = np.random.default_rng(spec.seed)
+        self.policy = self.learner.policy(deterministic=False, seed=spec.seed + 1)
+        self.env_steps = self.episodes = 0
+        self.update_credit = 0.0  # fractional updates owed (updates_per_episode * episodes)
+        self.wall_time = 0.0  # training seconds so far, across resumes
+        self.window: list[tuple[float, float]] = []  # (return, success) of the last training episodes
+        self.last_losses: dict[str, float] = {}
+        self.next_eval = tc.eval_interval
+        self.next_checkpoint = tc.checkpoint_interval
+
+    # ------------------------------------------------------------------ create / resume
+    @classmethod
+    def create(cls, run_dir: Path, spec: RunSpec) -> Run:
+        run_dir = Path(run_dir)
+        if (run_dir / "config.yaml").exists() or (run_dir / "checkpoints").exists():
+            raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(run_dir / "config.yaml", spec.to_yaml().encode())
+        run = cls(run_dir, spec)
+        run.logger = RunLogger(run_dir)
+        return run
+
+    @classmethod
+    def resume(cls, run_dir: Path) -> Run:
+        spec = RunSpec.load(run_dir)
+        run = cls(run_dir, spec)
+        ckpt = latest_checkpoint(run_dir)
+        if ckpt is None:  # killed before the first checkpoint: start over in the same folder
+            run.logger = RunLogger(run_dir, resume_steps=0)
+            return run
+        run.load(ckpt)
+        run.logger = RunLogger(run_dir, resume_steps=run.env_steps)
+        return run
+
+    def state(self) -> dict[str, Any]:
+        return {"learner": self.learner.state_dict(), "env_steps": self.env_steps, "episodes": self.episodes,
+                "update_credit": self.update_credit, "wall_time": self.wall_time,
+                "window": [list(w) for w in self.window], "next_eval": self.next_eval,
+                "next_checkpoint": self.next_checkpoint, "numpy_rng": self.rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(), "policy_rng": self.policy.generator.get_state(),
+                "env_episode_index": torch.from_numpy(self.env.episode_index.copy()),
+                "buffer_saved": self.spec.train.save_buffer, "buffer_size": self.buffer.size}
+
+    def load(self, ckpt: Path) -> None:
+        s = load_state(ckpt)
+        self.learner.load_state_dict(s["learner"])
+        self.env_steps, self.episodes = int(s["env_steps"]), int(s["episodes"])
+        self.update_credit, self.wall_time = float(s["update_credit"]), float(s["wall_time"])
+        self.window = [tuple(w) for w in s["window"]]
+        self.next_eval, self.next_checkpoint = int(s["next_eval"]), int(s["next_checkpoint"])
+        self.rng.bit_generator.state = s["numpy_rng"]
+        torch.set_rng_state(s["torch_rng"])
+        self.policy.generator.set_state(s["policy_rng"])
+        self.env.episode_index[:] = s["env_episode_index"].numpy()
+        if s["buffer_saved"] and (ckpt / BUFFER_FILE).exists():
+            self.buffer.load(ckpt / BUFFER_FILE)
+
+    def checkpoint(self) -> Path:
+        tc = self.spec.train
+        return save_checkpoint(self.dir, self.env_steps, self.state(), self.buffer if tc.save_buffer else None,
+                               keep=tc.keep_checkpoints)
+
+    # ------------------------------------------------------------------ the loop
+    def train(self, progress: bool = True) -> None:
+        tc = self.spec.train
+        T = self.spec.env_config.episode_limit
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=tc.total_steps, initial=self.env_steps, unit="step", unit_scale=True,
+                       desc=f"{self.spec.algo} {self.spec.scenario} seed {self.spec.seed}", dynamic_ncols=True)
+        try:
+            while self.env_steps < tc.total_steps:
+                start = time.perf_counter()
+                self._iteration()
+                self.wall_time += time.perf_counter() - start
+                if bar is not None:
+                    bar.update(tc.num_envs * T)
+                    bar.set_postfix(self._postfix(), refresh=False)
+                if self.env_steps >= self.next_eval or self.env_steps >= tc.total_steps:
+                    self.evaluate_and_log()
+                    self.next_eval += tc.eval_interval
+                if self.env_steps >= self.next_checkpoint or self.env_steps >= tc.total_steps:
+                    self.checkpoint()
+                    self.next_checkpoint += tc.checkpoint_interval
+        finally:
+            if bar is not None:
+                bar.close()
+            self.logger.close()
+
+    def _iteration(self) -> None:
+        tc = self.spec.train
+        cfg = self.spec.env_config
+        kappa = np.array([ser_weight(self.episodes + b, cfg) if tc.use_ser else 0.0 for b in range(tc.num_envs)])
+        episodes, metrics = collect_episodes(self.env, self.policy, kappa)
+        self.buffer.add(episodes)
+        self.episodes += tc.num_envs
+        self.env_steps += tc.num_envs * cfg.episode_limit
+        success = metrics.success.mean(axis=1)
+        self.window = (self.window + list(zip(metrics.returns.tolist(), success.tolist(), strict=True)))
+        self.window = self.window[-TRAIN_WINDOW:]
+        if self.buffer.size >= tc.batch_size:
+            self.update_credit += tc.updates_per_episode * tc.num_envs
+            while self.update_credit >= 1.0:
+                self.last_losses = self.learner.update(self.buffer.sample(tc.batch_size, self.rng))
+                self.update_credit -= 1.0
+        self.learner.on_episodes(self.episodes)
+
+    def _postfix(self) -> dict[str, str]:
+        post = {"sps": f"{self.env_steps / max(self.wall_time, 1e-9):.0f}"}
+        if self.window:
+            ret, suc = np.mean(self.window, axis=0)
+            post.update(success=f"{suc:.2f}", ret=f"{ret:.0f}")
+        if "alpha" in self.last_losses:
+            post["alpha"] = f"{self.last_losses['alpha']:.3f}"
+        return post
+
+    def evaluate_and_log(self) -> dict[str, Any]:
+        tc = self.spec.train
+        m = run_episodes(self.learner.policy(deterministic=True), self.spec.env_config, episodes=tc.eval_episodes,
+                         seed=VALIDATION_SEED)
+        window = np.mean(self.window, axis=0) if self.window else (float("nan"), float("nan"))
+        row = {"env_steps": self.env_steps, "episodes": self.episodes, "wall_time": round(self.wall_time, 2),
+               "mean_return": float(m.returns.mean()), "success_rate": m.success_rate,
+               "tracked_targets": float(m.tracked_targets.mean()),
+               "mean_uav_target_distance": m.mean_uav_target_distance,
+               "mean_uav_uav_distance": m.mean_uav_uav_distance,
+               "train_return": float(window[0]), "train_success_rate": float(window[1]),
+               **{k: v for k, v in self.last_losses.items() if k in ("alpha", "entropy") or k.startswith("losses/")}}
+        self.logger.row(row)
+        return row

@@ -1,0 +1,37 @@
+"""Collect whole episodes on the batched core with a learner's stochastic policy."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..env.core import VectorTrackingEnv
+from ..env.metrics import EpisodeRecorder
+
+
+def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> tuple[dict[str, np.ndarray], Any]:
+    """Run env.num_envs episodes to their time limit. Returns (episodes for the buffer, their metrics).
+
+    The buffer holds rewards with kappa * ser included (what the learner optimises); the metrics'
+    returns leave it out (kappa = 0, as the paper reports them).
+    """
+    B, T, n = env.num_envs, env.config.episode_limit, env.n_uavs
+    obs, _ = env.reset(options={"kappa": kappa})
+    policy.reset(B)
+    out = {"obs": np.empty((B, T + 1, n, env.obs_dim), dtype=np.float32),
+           "state": np.empty((B, T + 1, env.state_dim), dtype=np.float32),
+           "actions": np.empty((B, T, n), dtype=np.int64), "reward": np.empty((B, T), dtype=np.float32)}
+    recorder = EpisodeRecorder(env.config)
+    recorder.start(env)
+    for t in range(T):
+        out["obs"][:, t] = obs
+        out["state"][:, t] = env.state()
+        actions = policy.act(obs)
+        obs, reward, _, _, info = env.step(actions)
+        out["actions"][:, t] = actions
+        out["reward"][:, t] = reward
+        recorder.record(env, reward - info["kappa"] * info["ser"], info)
+    out["obs"][:, T] = obs
+    out["state"][:, T] = env.state()
+    return out, recorder.summary()

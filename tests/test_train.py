@@ -1,0 +1,195 @@
+"""The shared training loop: run folders, checkpoints, exact resume, SIGKILL safety, the CLI verbs."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from swarmtrack.cli import main
+from swarmtrack.train import Run, RunSpec, load_trained_policy
+from swarmtrack.train.checkpoint import latest_checkpoint, load_state
+
+# A tiny run: 1 UAV, 1 target, 10-step episodes, 2 episodes per rollout, updates from the 4th episode.
+TINY = {"n_uavs": 1, "n_targets": 1, "map_size": 800.0, "episode_limit": 10, "success_steps": 5,
+        "num_envs": 2, "batch_size": 4, "buffer_size": 50, "updates_per_episode": 1.0, "eval_interval": 40,
+        "eval_episodes": 4, "checkpoint_interval": 20, "hidden_dim": 8, "mixer_hidden_dim": 8,
+        "target_update_interval": 4}
+
+
+def tiny_spec(steps: int = 120, seed: int = 0, **extra) -> RunSpec:
+    return RunSpec.from_settings("fmasac", "3v3", seed, {**TINY, **extra}, total_steps=steps)
+
+
+def read_metrics(run_dir: Path) -> list[dict[str, str]]:
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def learner_params(run: Run) -> list[torch.Tensor]:
+    return [p.detach().clone() for m in (run.learner.actor, run.learner.critic, run.learner.mixer)
+            for p in m.parameters()]
+
+
+def test_run_folder_holds_config_metrics_events_checkpoints(tmp_path):
+    run = Run.create(tmp_path / "r", tiny_spec())
+    run.train(progress=False)
+    d = tmp_path / "r"
+    cfg = yaml.safe_load((d / "config.yaml").read_text())
+    assert cfg["algo"] == "fmasac" and cfg["env"]["n_uavs"] == 1 and cfg["train"]["total_steps"] == 120
+    assert cfg["algo_config"]["actor_lr"] == 1e-4 and cfg["provenance"]["swarmtrack"]
+    rows = read_metrics(d)
+    assert [int(r["env_steps"]) for r in rows] == [40, 80, 120]
+    assert all(r["success_rate"] != "" and r["losses/critic"] != "" for r in rows[1:])
+    assert any(p.name.startswith("events") for p in (d / "tb").iterdir())
+    ckpt = latest_checkpoint(d)
+    assert ckpt.name == "step_000000120" and len(list((d / "checkpoints").glob("step_*"))) == 2
+    state = load_state(ckpt)  # weights_only: plain tensors and values
+    assert state["env_steps"] == 120 and state["episodes"] == 12
+
+
+def test_same_seed_same_run_and_a_different_seed_differs(tmp_path):
+    runs = []
+    for name, seed in (("a", 3), ("b", 3), ("c", 4)):
+        run = Run.create(tmp_path / name, tiny_spec(80, seed=seed))
+        run.train(progress=False)
+        runs.append(run)
+    assert all(torch.equal(x, y) for x, y in zip(learner_params(runs[0]), learner_params(runs[1]), strict=True))
+    assert not all(torch.equal(x, y) for x, y in zip(learner_params(runs[0]), learner_params(runs[2]), strict=True))
+
+
+def test_resume_continues_exactly(tmp_path, monkeypatch):
+    whole = Run.create(tmp_path / "whole", tiny_spec())
+    whole.train(progress=False)
+
+    calls = {"n": 0}
+    original = Run._iteration
+
+    def dies_on_the_fourth_rollout(self):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt  # as a kill would, after the checkpoint at 60 steps
+        original(self)
+
+    monkeypatch.setattr(Run, "_iteration", dies_on_the_fourth_rollout)
+    broken = Run.create(tmp_path / "broken", tiny_spec())
+    with pytest.raises(KeyboardInterrupt):
+        broken.train(progress=False)
+    monkeypatch.setattr(Run, "_iteration", original)
+    resumed = Run.resume(tmp_path / "broken")
+    assert resumed.env_steps == 60 and resumed.buffer.size == 6
+    resumed.train(progress=False)
+    assert all(torch.equal(x, y) for x, y in zip(learner_params(whole), learner_params(resumed), strict=True))
+    assert resumed.learner.alpha == whole.learner.alpha
+    drop = {"wall_time"}
+    strip = [{k: v for k, v in r.items() if k not in drop} for r in read_metrics(tmp_path / "whole")]
+    assert strip == [{k: v for k, v in r.items() if k not in drop} for r in read_metrics(tmp_path / "broken")]
+
+
+def test_resume_drops_rows_logged_after_the_last_checkpoint(tmp_path):
+    run = Run.create(tmp_path / "r", tiny_spec(checkpoint_interval=80))
+    run.train(progress=False)  # checkpoints at 80 and 120
+    rows = read_metrics(tmp_path / "r")
+    with open(tmp_path / "r" / "metrics.csv", "a") as f:  # a row from beyond the checkpoint, as after a kill
+        f.write("160,16,1.0,0,0,0,0,0,0,0,,,,,\n")
+    resumed = Run.resume(tmp_path / "r")
+    assert resumed.env_steps == 120
+    assert read_metrics(tmp_path / "r") == rows
+
+
+def test_kill_9_at_any_moment_leaves_a_loadable_checkpoint(tmp_path):
+    """SIGKILL the CLI at several moments; each resume continues; metrics stay monotone without duplicates."""
+    out = tmp_path / "run"
+    settings = [f"--set={k}={v}" for k, v in {**TINY, "episode_limit": 20, "checkpoint_interval": 40,
+                                                 "eval_interval": 40}.items()]
+    base = [sys.executable, "-m", "swarmtrack.cli", "train"]
+    cmd = [*base, "--algo", "fmasac", "--steps", "1200", "--out", str(out), "--no-progress", *settings]
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    rng = np.random.default_rng(0)
+    kills = 0
+    for _ in range(15):
+        started = (out / "config.yaml").exists()  # a kill during start-up may come before anything is written
+        proc = subprocess.Popen([*base, "--resume", str(out), "--no-progress"] if started else cmd, env=env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        try:
+            proc.wait(timeout=float(rng.uniform(3.0, 6.0)))
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+            kills += 1
+            ckpt = latest_checkpoint(out)
+            if ckpt is not None:
+                load_state(ckpt)  # always loadable
+            continue
+        assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
+        break
+    else:
+        pytest.fail("the run never finished")
+    assert kills >= 1
+    steps = [int(r["env_steps"]) for r in read_metrics(out)]
+    assert steps == sorted(set(steps)) and steps[-1] == 1200
+    assert load_state(latest_checkpoint(out))["env_steps"] == 1200
+    assert not list((out / "checkpoints").glob(".*.tmp"))
+
+
+def test_trained_policy_loads_and_acts(tmp_path):
+    run = Run.create(tmp_path / "r", tiny_spec(40))
+    run.train(progress=False)
+    spec, policy = load_trained_policy(tmp_path / "r")
+    policy.reset(3)
+    actions = policy.act(np.zeros((3, 1, run.env.obs_dim), dtype=np.float32))
+    assert actions.shape == (3, 1) and spec.algo == "fmasac"
+
+
+def test_cli_train_evaluate_render_and_bad_input(tmp_path, capsys):
+    out = tmp_path / "cli"
+    sets = [x for k, v in TINY.items() for x in ("--set", f"{k}={v}")]
+    assert main(["train", "--algo", "fmasac-fixed-alpha", "--steps", "40", "--out", str(out), "--no-progress",
+                 *sets]) == 0
+    assert yaml.safe_load((out / "config.yaml").read_text())["algo_config"]["learn_alpha"] is False
+    assert main(["evaluate", str(out), "--episodes", "5"]) == 0
+    rec = yaml.safe_load((out / "eval.json").read_text())
+    assert rec["policy"] == str(out) and rec["episodes"] == 5 and rec["deterministic"] is True
+    assert main(["evaluate", str(out), "--episodes", "5", "--stochastic", "--out", str(tmp_path / "s.json")]) == 0
+    assert main(["render", str(out), "--out", str(tmp_path / "ep.png")]) == 0
+    capsys.readouterr()
+    config_before = (out / "config.yaml").read_text()
+    for argv, pattern in [
+        (["train", "--algo", "fmasac", "--out", str(out)], "already holds a run"),
+        (["train", "--algo", "nope"], "unknown algo 'nope'"),
+        (["train", "--algo", "fmasac", "--set", "actor_lr=fast"], "actor_lr must be a number"),
+        (["train", "--algo", "fmasac", "--set", "algo.bogus=1"], "unknown algo setting 'bogus'"),
+        (["train", "--resume", str(tmp_path / "missing")], "not a run folder"),
+        (["evaluate", str(out), "--scenario", "5v5"], "cannot act on 5v5"),
+        (["evaluate", str(out), "--policy", "greedy"], "either RUN_DIR or --policy"),
+    ]:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and pattern in err, (argv, err)
+    assert (out / "config.yaml").read_text() == config_before
+
+
+def test_ablations_change_one_setting(tmp_path):
+    for algo, check in (("fmasac-no-ser", lambda s: not s.train.use_ser and s.algo_config.learn_alpha),
+                        ("fmasac-fixed-alpha", lambda s: s.train.use_ser and not s.algo_config.learn_alpha),
+                        ("fmasac", lambda s: s.train.use_ser and s.algo_config.learn_alpha)):
+        assert check(RunSpec.from_settings(algo, "3v3", 0, {}))
+    run = Run.create(tmp_path / "noser", RunSpec.from_settings("fmasac-no-ser", "3v3", 0, TINY, total_steps=20))
+    seen = []
+    original = run.env.reset
+
+    def spy(seed=None, options=None):
+        seen.append(np.asarray(options["kappa"]).copy())
+        return original(seed=seed, options=options)
+
+    run.env.reset = spy
+    run.train(progress=False)
+    assert seen and all((k == 0).all() for k in seen)

@@ -72,3 +72,12 @@ def test_write_bench(tiny: dict, tmp_path) -> None:
     back = json.loads(path.read_text())
     assert back["results"] == tiny["results"]
     assert [p.name for p in path.parent.iterdir()] == ["bench.json"]  # no temporary file left behind
+
+
+def test_update_bench_times_both_implementations():
+    from swarmtrack.bench import bench_update, format_update_table
+
+    rows = bench_update(repeats=1, progress=None)
+    assert [r["impl"] for r in rows] == ["fused nn.GRU", "per-step GRUCell"]
+    assert all(r["seconds_per_update"] > 0 and r["batch_episodes"] == 64 for r in rows)
+    assert "per-step GRUCell" in format_update_table(rows)

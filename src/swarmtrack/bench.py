@@ -396,6 +396,55 @@ def format_table(result: dict[str, Any]) -> str:
     return "\n".join(parts) + "\n"
 
 
+def bench_update(scenario: str = "3v3", repeats: int = 5, progress: Progress = print) -> list[dict[str, Any]]:
+    """Seconds per FMASAC update on a paper-sized batch (64 episodes x 100 steps), fused GRU against a
+    plain per-step GRUCell loop computing the same losses, back to back, one torch thread."""
+    import torch
+
+    from .algos import FMASAC, FMASACConfig
+    from .env import make_config
+    from .train.loop import env_spec
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    spec = env_spec(make_config(scenario))
+    g = torch.Generator().manual_seed(0)
+    T, n, B = spec.episode_limit, spec.n_agents, 64
+    batch = {"obs": torch.rand(B, T + 1, n, spec.obs_dim, generator=g) * 2 - 1,
+             "state": torch.rand(B, T + 1, spec.state_dim, generator=g) * 2 - 1,
+             "actions": torch.randint(0, spec.n_actions, (B, T, n), generator=g),
+             "reward": torch.randn(B, T, generator=g)}
+    rows = []
+    try:
+        for impl, per_step in (("fused nn.GRU", False), ("per-step GRUCell", True)):
+            learner = FMASAC(spec, FMASACConfig(per_step_gru=per_step), seed=0)
+            learner.update(batch)  # warm-up
+            times = []
+            for _ in range(repeats):
+                start = time.perf_counter()
+                learner.update(batch)
+                times.append(time.perf_counter() - start)
+            rows.append({"what": "fmasac_update", "impl": impl, "scenario": scenario, "batch_episodes": B,
+                         "episode_steps": T, "seconds_per_update": float(np.median(times)),
+                         "seconds_all": times})
+            _say(progress, f"  update  {impl:<17} {scenario}: {np.median(times) * 1000:.0f} ms per update")
+    finally:
+        torch.set_num_threads(before)
+    return rows
+
+
+def format_update_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Markdown: seconds per paper-sized update for each implementation."""
+    if not rows:
+        return ""
+    base = rows[0]["seconds_per_update"]
+    body = [[r["impl"], f"{r['seconds_per_update'] * 1000:.0f} ms", f"{r['seconds_per_update'] / base:.2f}x"]
+            for r in rows]
+    head = f"FMASAC update, {rows[0]['batch_episodes']} episodes x {rows[0]['episode_steps']} steps, " \
+           f"{rows[0]['scenario']}, one torch thread (median of repeats):\n\n"
+    return head + _markdown(["implementation", "time per update", "relative"], body)
+
+
 def write_bench(result: dict[str, Any], path: str | os.PathLike = "results/bench.json") -> Path:
     """Write the result as JSON, atomically (temporary file + rename)."""
     return atomic_write_json(path, result)

@@ -145,22 +145,34 @@ def cmd_bound(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import format_table, run_bench, write_bench
+    import json
 
-    result = run_bench(seconds=args.seconds, peers=not args.no_peers,
-                       progress=lambda msg: print(msg, file=sys.stderr))
-    from .io import atomic_write_bytes
+    from .bench import bench_update, format_table, format_update_table, run_bench, write_bench
+    from .io import atomic_write_bytes, provenance
 
-    table = format_table(result)
-    prov = result["provenance"]
+    say = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
+    out = Path(args.out)
+    previous = json.loads(out.read_text()) if out.exists() and args.only else {}
+    if args.only == "update":  # keep the environment part of an earlier run
+        result = {k: v for k, v in previous.items() if k != "update"} or {"results": [], "notes": []}
+    else:
+        result = run_bench(seconds=args.seconds, peers=not args.no_peers, progress=say)
+    if args.only == "env":
+        result["update"] = previous.get("update", [])
+    else:
+        result["update"] = bench_update(progress=say)
+        result["update_provenance"] = provenance()
+    tables = [t for t in (format_table(result) if result["results"] else "", format_update_table(result["update"]))
+              if t]
+    prov = result.get("provenance") or result["update_provenance"]
     machine = prov["machine"]
     header = (f"# swarmtrack bench\n\nMade by `swarmtrack bench` at commit {prov['commit']} on {machine['cpu']} "
-              f"({machine['cores']} cores), agent-steps per second.\n\n")
-    write_bench(result, args.out)
-    md = Path(args.out).with_suffix(".md")
-    atomic_write_bytes(md, (header + table + "\n").encode())
-    print(table)
-    print(f"wrote {args.out} and {md}")
+              f"({machine['cores']} cores).\n\n")
+    write_bench(result, out)
+    md = out.with_suffix(".md")
+    atomic_write_bytes(md, (header + "\n\n".join(tables) + "\n").encode())
+    print("\n\n".join(tables))
+    print(f"wrote {out} and {md}")
     return 0
 
 
@@ -206,6 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="throughput benchmarks, side by side with VMAS and PettingZoo MPE")
     p.add_argument("--seconds", type=float, default=2.0, help="timing per measurement")
     p.add_argument("--no-peers", action="store_true", help="skip VMAS and mpe2")
+    p.add_argument("--only", choices=("env", "update"), default=None,
+                   help="run one part and keep the other part of an existing --out file")
     p.add_argument("--out", default="results/bench.json")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -56,6 +56,9 @@ class FMASACConfig:
     """Gradient-norm clip of each optimiser (not in the paper; pymarl's default)."""
     separate_actors: bool = False
     """One actor per UAV instead of one shared actor (the agent id is an input either way)."""
+    per_step_gru: bool = False
+    """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
+    numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
 
     def __post_init__(self) -> None:
         checks = {"gamma": 0 <= self.gamma <= 1, "td_lambda": 0 <= self.td_lambda <= 1,
@@ -85,10 +88,10 @@ def td_lambda_targets(reward: torch.Tensor, next_value: torch.Tensor, gamma: flo
 class ActorSet(torch.nn.Module):
     """One shared recurrent actor, or one per agent (same interface)."""
 
-    def __init__(self, spec: EnvSpec, hidden_dim: int, separate: bool):
+    def __init__(self, spec: EnvSpec, hidden_dim: int, separate: bool, per_step: bool = False):
         super().__init__()
         count = spec.n_agents if separate else 1
-        self.nets = torch.nn.ModuleList(RecurrentAgentNet(spec.input_dim, spec.n_actions, hidden_dim)
+        self.nets = torch.nn.ModuleList(RecurrentAgentNet(spec.input_dim, spec.n_actions, hidden_dim, per_step)
                                         for _ in range(count))
         self.hidden_dim = hidden_dim
 
@@ -118,8 +121,8 @@ class FMASAC:
     def __init__(self, spec: EnvSpec, cfg: FMASACConfig, seed: int = 0):
         torch.manual_seed(seed)
         self.spec, self.cfg = spec, cfg
-        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors)
-        self.critic = RecurrentAgentNet(spec.input_dim, spec.n_actions, cfg.hidden_dim)
+        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        self.critic = RecurrentAgentNet(spec.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru)
         self.mixer = LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)
         self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
         self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)

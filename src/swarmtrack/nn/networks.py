@@ -25,9 +25,10 @@ def agent_inputs(obs: torch.Tensor, last_action: torch.Tensor, n_actions: int) -
 class RecurrentAgentNet(nn.Module):
     """input -> Linear -> ReLU -> GRU -> Linear(n_out): an actor's logits or a critic's Q per action."""
 
-    def __init__(self, input_dim: int, n_out: int, hidden_dim: int = 64):
+    def __init__(self, input_dim: int, n_out: int, hidden_dim: int = 64, per_step: bool = False):
         super().__init__()
         self.hidden_dim = hidden_dim
+        self.per_step = per_step  # unroll whole episodes as a GRUCell loop (the benchmark's reference)
         self.encoder = nn.Linear(input_dim, hidden_dim)
         self.gru = nn.GRU(hidden_dim, hidden_dim)
         self.head = nn.Linear(hidden_dim, n_out)
@@ -35,6 +36,8 @@ class RecurrentAgentNet(nn.Module):
     def forward(self, x: torch.Tensor, h0: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """x [B, T, n, in] (whole episodes from a zero state, or T = 1 with h0) -> ([B, T, n, out], h)."""
         B, T, n, _ = x.shape
+        if self.per_step and h0 is None and T > 1:
+            return unroll_per_step(self, x), None
         z = F.relu(self.encoder(x)).permute(1, 0, 2, 3).reshape(T, B * n, self.hidden_dim)
         y, h = self.gru(z, h0)
         out = self.head(y).reshape(T, B, n, -1).permute(1, 0, 2, 3)

@@ -17,11 +17,9 @@ and in threads that do not own a display. Files are written atomically (temp fil
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import os
-import secrets
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +33,7 @@ from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Affine2D
 
+from ..io import atomic_write_with
 from .config import EnvConfig
 
 Bounds = tuple[float, float, float, float]
@@ -287,25 +286,6 @@ def render_frame(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajecto
     return _cached_renderer(cfg, size).render(history, view=view)
 
 
-def _atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> Path:
-    """Call ``write(tmp)`` on a fresh temp name beside ``path``, then move it into place.
-
-    The temp file is created by ``write`` itself, so the result gets the usual (umask) permissions;
-    it is removed if anything fails.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = str(path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def _shared_palette(frames: np.ndarray) -> tuple[np.ndarray, bytes]:
     """Quantise (T, H, W, 3) frames to one 256-colour palette: (T, H, W) indices and the RGB palette.
 
@@ -341,7 +321,7 @@ def write_gif(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajectory,
         iio.imwrite(tmp, indices, extension=".gif", plugin="pillow", is_batch=True, palette=palette,
                     duration=duration, loop=0)
 
-    return _atomic_write(path, write)
+    return atomic_write_with(path, write)
 
 
 def plot_episode(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajectory,
@@ -357,7 +337,7 @@ def plot_episode(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajecto
     def write(tmp: str) -> None:
         fig.savefig(tmp, format="png", dpi=dpi, facecolor="white")
 
-    return _atomic_write(path, write)
+    return atomic_write_with(path, write)
 
 
 def _episode_figure(cfg: EnvConfig, traj: Trajectory, title: str | None, view: View) -> Figure:

@@ -157,10 +157,10 @@ def test_actor_step_leaves_critic_and_mixer_unchanged():
     learner = FMASAC(SPEC, FMASACConfig(), seed=0)
     batch = random_batch()
     x = learner.inputs(batch)
-    _, _, _, q = learner.critic_step(x, batch, learner.soft_targets(x, batch))
+    _, _, _, q, w = learner.critic_step(x, batch, learner.soft_targets(x, batch))
     learner.critic_opt.zero_grad(set_to_none=True)
     critic, mixer, actor = params(learner.critic), params(learner.mixer), params(learner.actor)
-    learner.actor_step(x, batch["state"], q)
+    learner.actor_step(x, q, w)
     assert same(critic, params(learner.critic)) and same(mixer, params(learner.mixer))
     assert not same(actor, params(learner.actor))
     assert all(p.grad is None for p in [*learner.critic.parameters(), *learner.mixer.parameters()])
@@ -182,13 +182,12 @@ def test_actor_loss_by_hand():
     batch = random_batch(B=1, spec=spec)
     x = learner.inputs(batch)
     q = torch.tensor([[[[1.0, 2.0, 3.0]]]])
+    w = torch.tensor([[[0.7]]])
     with torch.no_grad():
         logits, _ = learner.actor(x[:, :1])
         pi = torch.softmax(logits, -1)[0, 0, 0]
-        w, _ = learner.mixer.weights(batch["state"][:, :1])
-    expected = sum(float(pi[a]) * (learner.alpha * math.log(float(pi[a])) - float(w[0, 0, 0]) * (a + 1))
-                   for a in range(3))
-    loss, _, entropy = learner.actor_step(x, batch["state"], q)
+    expected = sum(float(pi[a]) * (learner.alpha * math.log(float(pi[a])) - 0.7 * (a + 1)) for a in range(3))
+    loss, _, entropy = learner.actor_step(x, q, w)
     assert float(loss) == pytest.approx(expected, rel=1e-5)
     assert float(entropy) == pytest.approx(-sum(float(p) * math.log(float(p)) for p in pi), rel=1e-5)
 
@@ -217,6 +216,24 @@ def test_same_seed_same_first_losses_and_different_seed_differs():
     assert losses[0]["losses/critic"] != losses[2]["losses/critic"]
 
 
+def test_target_copies_do_not_drift_when_the_rollout_size_does_not_divide_the_interval():
+    learner = FMASAC(SPEC, FMASACConfig(target_update_interval=200), seed=0)
+    copies = []
+    for episodes in range(16, 1001, 16):  # 16 episodes per rollout
+        before = learner.last_target_update
+        learner.on_episodes(episodes)
+        if learner.last_target_update != before:
+            copies.append(episodes)
+    assert copies == [208, 400, 608, 800]
+
+
+def test_per_step_gru_gives_the_same_update():
+    a = FMASAC(SPEC, FMASACConfig(), seed=3).update(random_batch())
+    b = FMASAC(SPEC, FMASACConfig(per_step_gru=True), seed=3).update(random_batch())
+    for key in ("losses/critic", "losses/actor", "entropy"):
+        assert a[key] == pytest.approx(b[key], rel=1e-4)
+
+
 def test_hard_target_copy_every_interval_episodes():
     learner = FMASAC(SPEC, FMASACConfig(target_update_interval=200, critic_lr=1e-2), seed=0)
     learner.update(random_batch())
@@ -228,8 +245,9 @@ def test_hard_target_copy_every_interval_episodes():
     assert same(params(learner.mixer), params(learner.target_mixer))
 
 
-def test_separate_actors_act_and_update():
-    learner = FMASAC(SPEC, FMASACConfig(separate_actors=True), seed=0)
+@pytest.mark.parametrize("per_step", [False, True])
+def test_separate_actors_act_and_update(per_step):
+    learner = FMASAC(SPEC, FMASACConfig(separate_actors=True, per_step_gru=per_step), seed=0)
     assert len(learner.actor.nets) == 3
     out = learner.update(random_batch())
     assert math.isfinite(out["losses/actor"])

@@ -89,6 +89,8 @@ def test_resume_continues_exactly(tmp_path, monkeypatch):
     resumed.train(progress=False)
     assert all(torch.equal(x, y) for x, y in zip(learner_params(whole), learner_params(resumed), strict=True))
     assert resumed.learner.alpha == whole.learner.alpha
+    ckpts = lambda d: sorted(p.name for p in (d / "checkpoints").glob("step_*"))  # noqa: E731
+    assert ckpts(tmp_path / "whole") == ckpts(tmp_path / "broken")  # no extra checkpoint after resuming
     drop = {"wall_time"}
     strip = [{k: v for k, v in r.items() if k not in drop} for r in read_metrics(tmp_path / "whole")]
     assert strip == [{k: v for k, v in r.items() if k not in drop} for r in read_metrics(tmp_path / "broken")]
@@ -111,16 +113,17 @@ def test_kill_9_at_any_moment_leaves_a_loadable_checkpoint(tmp_path):
     settings = [f"--set={k}={v}" for k, v in {**TINY, "episode_limit": 20, "checkpoint_interval": 40,
                                                  "eval_interval": 40}.items()]
     base = [sys.executable, "-m", "swarmtrack.cli", "train"]
-    cmd = [*base, "--algo", "fmasac", "--steps", "1200", "--out", str(out), "--no-progress", *settings]
+    cmd = [*base, "--algo", "fmasac", "--steps", "2400", "--out", str(out), "--no-progress", *settings]
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     rng = np.random.default_rng(0)
     kills = 0
-    for _ in range(15):
+    for attempt in range(6):  # five kills at random moments (start-up included), then a run to the end
         started = (out / "config.yaml").exists()  # a kill during start-up may come before anything is written
         proc = subprocess.Popen([*base, "--resume", str(out), "--no-progress"] if started else cmd, env=env,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         try:
-            proc.wait(timeout=float(rng.uniform(3.0, 6.0)))
+            limit = 600.0 if attempt == 5 else float(rng.uniform(1.0, 3.0) if attempt == 0 else rng.uniform(2.0, 7.0))
+            proc.wait(timeout=limit)
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
@@ -130,13 +133,12 @@ def test_kill_9_at_any_moment_leaves_a_loadable_checkpoint(tmp_path):
                 load_state(ckpt)  # always loadable
             continue
         assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
-        break
-    else:
-        pytest.fail("the run never finished")
+        if (out / "checkpoints" / "latest").exists() and load_state(latest_checkpoint(out))["env_steps"] == 2400:
+            break
     assert kills >= 1
     steps = [int(r["env_steps"]) for r in read_metrics(out)]
-    assert steps == sorted(set(steps)) and steps[-1] == 1200
-    assert load_state(latest_checkpoint(out))["env_steps"] == 1200
+    assert steps == sorted(set(steps)) and steps[-1] == 2400
+    assert load_state(latest_checkpoint(out))["env_steps"] == 2400
     assert not list((out / "checkpoints").glob(".*.tmp"))
 
 

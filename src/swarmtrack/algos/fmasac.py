@@ -104,6 +104,8 @@ class ActorSet(torch.nn.Module):
         outs = [net(x[:, :, i : i + 1], None if hs is None else hs[:, :, i].contiguous()) for i, net in
                 enumerate(self.nets)]
         logits = torch.cat([o for o, _ in outs], dim=2)
+        if any(hh is None for _, hh in outs):  # whole-episode per-step unrolls return no state
+            return logits, None
         h = torch.stack([hh.reshape(1, B, -1) for _, hh in outs], dim=2).reshape(1, B * n, -1)
         return logits, h
 
@@ -169,27 +171,27 @@ class FMASAC:
     def critic_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor], G: torch.Tensor):
         """Critic and mixer: mean (Q_tot(s_t, a_t) - G_t)^2 over the filled steps (eq. 22).
 
-        Returns (loss, grad norm, Q_tot [B, T], per-agent Q [B, T, n, A] detached for the actor)."""
+        Returns (loss, grad norm, Q_tot [B, T], and for the actor the per-agent Q [B, T, n, A] and mixing
+        weights w [B, T, n], detached: both from the same online parameters, before this step)."""
         T = G.shape[1]
         q, _ = self.critic(x[:, :T])  # [B, T, n, A]
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)  # [B, T, n]
-        q_tot = self.mixer(q_taken, batch["state"][:, :T])  # [B, T]
+        w, b = self.mixer.weights(batch["state"][:, :T])  # [B, T, n], [B, T]
+        q_tot = (w * q_taken).sum(-1) + b  # the mixer's forward, keeping w for the actor
         loss = F.mse_loss(q_tot, G)
         self.critic_opt.zero_grad(set_to_none=True)
         loss.backward()
         grad = torch.nn.utils.clip_grad_norm_([*self.critic.parameters(), *self.mixer.parameters()],
                                               self.cfg.grad_clip)
         self.critic_opt.step()
-        return loss.detach(), grad, q_tot.detach(), q.detach()
+        return loss.detach(), grad, q_tot.detach(), q.detach(), w.detach()
 
-    def actor_step(self, x: torch.Tensor, state: torch.Tensor, q_fixed: torch.Tensor):
+    def actor_step(self, x: torch.Tensor, q_fixed: torch.Tensor, w: torch.Tensor):
         """Actor: mean sum_i sum_a pi_i(a) (alpha log pi_i(a) - w_i(s) Q_i(tau_i, a)), with w and Q of the
         online critic and mixer held constant (eq. 25): factored soft policy improvement, exact over
         each agent's actions. Returns (loss, grad norm, mean policy entropy)."""
         T = q_fixed.shape[1]
         alpha = self.log_alpha.exp().detach()
-        with torch.no_grad():
-            w, _ = self.mixer.weights(state[:, :T])  # [B, T, n]
         logits, _ = self.actor(x[:, :T])
         log_pi = F.log_softmax(logits, -1)  # [B, T, n, A]
         pi = log_pi.exp()
@@ -214,8 +216,8 @@ class FMASAC:
         """One gradient step of each loss on a batch of whole episodes."""
         x = self.inputs(batch)
         G = self.soft_targets(x, batch)
-        critic_loss, critic_grad, q_tot, q = self.critic_step(x, batch, G)
-        actor_loss, actor_grad, entropy = self.actor_step(x, batch["state"], q)
+        critic_loss, critic_grad, q_tot, q, w = self.critic_step(x, batch, G)
+        actor_loss, actor_grad, entropy = self.actor_step(x, q, w)
         alpha_loss = self.alpha_step(entropy)
         self.updates += 1
         return {"losses/critic": float(critic_loss), "losses/actor": float(actor_loss),
@@ -225,11 +227,12 @@ class FMASAC:
 
     def on_episodes(self, episodes_done: int) -> None:
         """Hard target copies every target_update_interval episodes (Algorithm 1)."""
-        if episodes_done - self.last_target_update >= self.cfg.target_update_interval:
+        interval = self.cfg.target_update_interval
+        if episodes_done - self.last_target_update >= interval:
             self.target_actor.load_state_dict(self.actor.state_dict())
             self.target_critic.load_state_dict(self.critic.state_dict())
             self.target_mixer.load_state_dict(self.mixer.state_dict())
-            self.last_target_update = episodes_done
+            self.last_target_update = episodes_done // interval * interval  # no drift when it doesn't divide
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict[str, Any]:

@@ -191,10 +191,12 @@ class Run:
                     bar.set_postfix(self._postfix(), refresh=False)
                 if self.env_steps >= self.next_eval or self.env_steps >= tc.total_steps:
                     self.evaluate_and_log()
-                    self.next_eval += tc.eval_interval
+                    while self.next_eval <= self.env_steps:
+                        self.next_eval += tc.eval_interval
                 if self.env_steps >= self.next_checkpoint or self.env_steps >= tc.total_steps:
+                    while self.next_checkpoint <= self.env_steps:  # advanced first: the checkpoint saves it
+                        self.next_checkpoint += tc.checkpoint_interval
                     self.checkpoint()
-                    self.next_checkpoint += tc.checkpoint_interval
         finally:
             if bar is not None:
                 bar.close()

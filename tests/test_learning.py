@@ -1,6 +1,8 @@
-"""FMASAC learns: on a small scenario it goes from no success to clearly more within about a minute of CPU."""
+"""The learners learn: on a small scenario it goes from no success to clearly more within about a minute of CPU."""
 
 from __future__ import annotations
+
+import pytest
 
 from swarmtrack.eval import run_episodes
 from swarmtrack.policies import make_policy
@@ -15,8 +17,9 @@ FAST = {"actor_lr": 1e-3, "critic_lr": 1e-3, "updates_per_episode": 1.0, "batch_
         "eval_interval": 20_000, "eval_episodes": 32, "checkpoint_interval": 1_000_000}
 
 
-def test_fmasac_learns_to_track_on_a_small_scenario(tmp_path):
-    spec = RunSpec.from_settings("fmasac", "3v3", 0, {**SMALL, **FAST}, total_steps=80_000)
+@pytest.mark.parametrize("algo", ["fmasac", "masac"])
+def test_learns_to_track_on_a_small_scenario(tmp_path, algo):
+    spec = RunSpec.from_settings(algo, "3v3", 0, {**SMALL, **FAST}, total_steps=80_000)
     run = Run.create(tmp_path / "small", spec)
     cfg = spec.env_config
     untrained = run_episodes(run.learner.policy(deterministic=True), cfg, episodes=100).success_rate

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .fmasac import FMASAC, FMASACConfig
+from .masac import MASAC, MASACConfig
 
 
 @dataclass(frozen=True)
@@ -23,6 +24,7 @@ ALGOS: dict[str, AlgoEntry] = {
                                     about="ablation: the temperature is never updated"),
     "fmasac-no-ser": AlgoEntry(FMASAC, FMASACConfig, train_overrides={"use_ser": False},
                                about="ablation: SER weight kappa = 0 throughout training"),
+    "masac": AlgoEntry(MASAC, MASACConfig, about="per-agent centralised soft critics, no mixer (paper 3.2)"),
 }
 
 
@@ -32,4 +34,4 @@ def algo_entry(name: str) -> AlgoEntry:
     return ALGOS[name]
 
 
-__all__ = ["ALGOS", "AlgoEntry", "FMASAC", "FMASACConfig", "algo_entry"]
+__all__ = ["ALGOS", "AlgoEntry", "FMASAC", "FMASACConfig", "MASAC", "MASACConfig", "algo_entry"]

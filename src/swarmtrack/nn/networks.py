@@ -86,3 +86,31 @@ class LinearMonotonicMixer(nn.Module):
         """q [..., n] (each agent's Q of its own action), state [..., S] -> Q_tot [...]."""
         w, b = self.weights(state)
         return (w * q).sum(-1) + b
+
+
+class ActorSet(nn.Module):
+    """One shared recurrent actor, or one per agent (same interface)."""
+
+    def __init__(self, spec, hidden_dim: int, separate: bool, per_step: bool = False):
+        super().__init__()
+        count = spec.n_agents if separate else 1
+        self.nets = nn.ModuleList(RecurrentAgentNet(spec.input_dim, spec.n_actions, hidden_dim, per_step)
+                                        for _ in range(count))
+        self.hidden_dim = hidden_dim
+
+    def forward(self, x: torch.Tensor, h0: torch.Tensor | None = None):
+        if len(self.nets) == 1:
+            return self.nets[0](x, h0)
+        n = x.shape[2]
+        B = x.shape[0]
+        hs = None if h0 is None else h0.reshape(1, B, n, -1)
+        outs = [net(x[:, :, i : i + 1], None if hs is None else hs[:, :, i].contiguous()) for i, net in
+                enumerate(self.nets)]
+        logits = torch.cat([o for o, _ in outs], dim=2)
+        if any(hh is None for _, hh in outs):  # whole-episode per-step unrolls return no state
+            return logits, None
+        h = torch.stack([hh.reshape(1, B, -1) for _, hh in outs], dim=2).reshape(1, B * n, -1)
+        return logits, h
+
+    def initial_state(self, batch: int) -> torch.Tensor:
+        return torch.zeros(1, batch, self.hidden_dim)

@@ -1,0 +1,149 @@
+"""MASAC: multi-agent soft actor-critic with per-agent centralised critics (the paper's section 3.2, eq. 1-3).
+
+Each agent i has a soft critic over every agent's observation history and action,
+``Q_i(tau, a_1..a_n)``, and no mixer. For discrete actions the critic outputs one value per own action
+given the others' actions, ``Q_i(tau, a_-i, .)``, so the expectation over agent i's own action is an
+exact sum while the other agents' actions are drawn from their policies, as in the paper:
+
+- critic target (eq. 2): ``y_i = r + gamma (Q_i'(tau', a') - alpha log pi_i(a_i'|tau_i'))`` with the next
+  actions a' from the target policies (own action: exact expectation; others: sampled);
+- actor (eq. 3): ``E_{a_-i ~ pi} sum_a pi_i(a) (alpha log pi_i(a) - Q_i(tau, a_-i, a))`` with the other
+  agents' actions drawn from their current policies;
+- one global temperature, as in FMASAC; hard target copies every target_update_interval episodes.
+
+Shapes as in fmasac.py: ``obs [B, T+1, n, D]``, ``state [B, T+1, S]``, ``actions [B, T, n]``.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from ..nn import ActorSet
+from .base import EnvSpec
+from .soft import SoftActorCritic, SoftConfig
+
+
+@dataclass(frozen=True)
+class MASACConfig(SoftConfig):
+    """MASAC settings: the paper's Table 4 values where they apply (shared with FMASAC); one-step targets
+    (eq. 2), so no TD(lambda) and no mixer settings."""
+
+
+class CentralCritic(nn.Module):
+    """Q_i(tau, a_-i, .): a GRU over every agent's observations (plus agent i's id), then a head that also
+    sees the other agents' actions (one-hot), giving one value per own action."""
+
+    def __init__(self, spec: EnvSpec, hidden_dim: int):
+        super().__init__()
+        n, A = spec.n_agents, spec.n_actions
+        self.spec = spec
+        self.encoder = nn.Linear(n * spec.obs_dim + n, hidden_dim)
+        self.gru = nn.GRU(hidden_dim, hidden_dim)
+        self.head = nn.Sequential(nn.Linear(hidden_dim + (n - 1) * A, hidden_dim), nn.ReLU(),
+                                  nn.Linear(hidden_dim, A))
+        self.hidden_dim = hidden_dim
+
+    def history(self, obs: torch.Tensor) -> torch.Tensor:
+        """obs [B, T, n, D] -> per-agent summaries of the joint history [B, T, n, H]."""
+        B, T, n, _ = obs.shape
+        joint = obs.reshape(B, T, 1, -1).expand(B, T, n, -1)
+        ids = torch.eye(n, dtype=obs.dtype).expand(B, T, n, n)
+        z = F.relu(self.encoder(torch.cat([joint, ids], -1))).permute(1, 0, 2, 3).reshape(T, B * n, -1)
+        y, _ = self.gru(z)
+        return y.reshape(T, B, n, -1).permute(1, 0, 2, 3)
+
+    def values(self, hist: torch.Tensor, actions_onehot: torch.Tensor) -> torch.Tensor:
+        """hist [B, T, n, H], actions one-hot [B, T, n, A] -> Q_i(tau, a_-i, .) [B, T, n, A]."""
+        B, T, n, A = actions_onehot.shape
+        others = torch.stack([torch.cat([actions_onehot[:, :, j] for j in range(n) if j != i], -1)
+                              if n > 1 else actions_onehot.new_zeros(B, T, 0) for i in range(n)], dim=2)
+        return self.head(torch.cat([hist, others], -1))
+
+
+class MASAC(SoftActorCritic):
+    name = "masac"
+
+    def __init__(self, spec: EnvSpec, cfg: MASACConfig, seed: int = 0):
+        torch.manual_seed(seed)
+        self.spec, self.cfg = spec, cfg
+        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        self.critic = CentralCritic(spec, cfg.hidden_dim)
+        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.networks = {"actor": self.actor, "critic": self.critic, "target_actor": self.target_actor,
+                         "target_critic": self.target_critic}
+        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+        self.init_temperature(spec, cfg)
+        self.generator = torch.Generator().manual_seed(seed + 7)  # the sampled other agents' actions
+
+    def _sample(self, probs: torch.Tensor) -> torch.Tensor:
+        """One-hot actions drawn from probs [..., A]."""
+        flat = probs.reshape(-1, probs.shape[-1])
+        idx = torch.multinomial(flat, 1, generator=self.generator).reshape(probs.shape[:-1])
+        return F.one_hot(idx, probs.shape[-1]).to(probs.dtype)
+
+    @torch.no_grad()
+    def targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """y_i,t = r_t + gamma sum_a pi_i'(a) (Q_i'(tau_{t+1}, a'_-i, a) - alpha log pi_i'(a)) (eq. 2): [B, T, n]."""
+        alpha = self.log_alpha.exp()
+        logits, _ = self.target_actor(x)  # [B, T+1, n, A]
+        log_pi = F.log_softmax(logits, -1)
+        pi = log_pi.exp()
+        hist = self.target_critic.history(batch["obs"])  # [B, T+1, n, H]
+        q = self.target_critic.values(hist, self._sample(pi))  # others' next actions drawn from pi'
+        v = (pi * (q - alpha * log_pi)).sum(-1)  # [B, T+1, n]
+        return batch["reward"].unsqueeze(-1) + self.cfg.gamma * v[:, 1:]  # a time-limit end bootstraps
+
+    def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
+        T = y.shape[1]
+        onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()  # [B, T, n, A]
+        hist = self.critic.history(batch["obs"][:, :T])
+        q = self.critic.values(hist, onehot)  # [B, T, n, A]
+        q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
+        loss = F.mse_loss(q_taken, y)  # eq. 1, averaged over agents and steps
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        grad = torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.grad_clip)
+        self.critic_opt.step()
+        return loss.detach(), grad, hist.detach()
+
+    def actor_step(self, x: torch.Tensor, hist: torch.Tensor):
+        """Actor (eq. 3): the others' actions drawn from their current policies, the critic held fixed."""
+        T = hist.shape[1]
+        alpha = self.log_alpha.exp().detach()
+        logits, _ = self.actor(x[:, :T])
+        log_pi = F.log_softmax(logits, -1)
+        pi = log_pi.exp()
+        with torch.no_grad():
+            q = self.critic.values(hist, self._sample(pi.detach()))  # [B, T, n, A]
+        loss = (pi * (alpha * log_pi - q)).sum(-1).sum(-1).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
+        self.actor_opt.step()
+        return loss.detach(), grad, -(pi * log_pi).sum(-1).mean().detach()
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        x = self.inputs(batch)
+        y = self.targets(x, batch)
+        critic_loss, critic_grad, hist = self.critic_step(batch, y)
+        actor_loss, actor_grad, entropy = self.actor_step(x, hist)
+        alpha_loss = self.alpha_step(entropy)
+        self.updates += 1
+        return {"losses/critic": float(critic_loss), "losses/actor": float(actor_loss),
+                "losses/alpha": float(alpha_loss), "alpha": self.alpha, "entropy": float(entropy),
+                "grad_norm/critic": float(critic_grad), "grad_norm/actor": float(actor_grad)}
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.generator.set_state(state["generator"])

@@ -1,0 +1,134 @@
+"""What the soft actor-critic learners share: temperature, acting, hard target copies, checkpoints.
+
+A learner built on `SoftActorCritic` lists its networks in ``networks`` (name -> module; a name with a
+``target_`` twin is hard-copied into it every target_update_interval episodes) and its optimisers in
+``optimizers``; the losses stay in the learner's own file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch.nn import functional as F
+
+from ..nn import agent_inputs
+from .base import EnvSpec, RecurrentPolicy
+
+
+@dataclass(frozen=True)
+class SoftConfig:
+    """Settings every soft actor-critic learner here shares; defaults are the paper's Table 4 where it
+    gives them."""
+
+    gamma: float = 0.99
+    """Discount (Table 4)."""
+    actor_lr: float = 1e-4
+    """Actor learning rate (Table 4)."""
+    critic_lr: float = 5e-4
+    """Critic (and mixer) learning rate (Table 4)."""
+    alpha_lr: float = 3e-4
+    """Temperature learning rate (not in the paper; the usual SAC value)."""
+    initial_alpha: float = 0.2
+    """Initial temperature (not in the paper; the usual SAC value)."""
+    learn_alpha: bool = True
+    """Update the temperature (False: the fixed-alpha ablation)."""
+    target_entropy: float = -1.0
+    """H_target, the paper's "minimum policy entropy". A categorical entropy is never negative, so -1
+    only anneals alpha slowly; see target_entropy_fraction."""
+    target_entropy_fraction: float | None = None
+    """If set, H_target = this fraction of log(N_a) (the maximum entropy), overriding target_entropy."""
+    hidden_dim: int = 64
+    """GRU width of actor and critic."""
+    target_update_interval: int = 200
+    """Hard copy of the networks into their targets every this many EPISODES (Table 4)."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip of each optimiser (not in the paper; pymarl's default)."""
+    separate_actors: bool = False
+    """One actor per UAV instead of one shared actor (the agent id is an input either way)."""
+    per_step_gru: bool = False
+    """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
+    numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
+
+    def __post_init__(self) -> None:
+        checks = {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0, "critic_lr": self.critic_lr > 0,
+                  "alpha_lr": self.alpha_lr > 0, "initial_alpha": self.initial_alpha > 0,
+                  "hidden_dim": self.hidden_dim >= 1, "target_update_interval": self.target_update_interval >= 1,
+                  "grad_clip": self.grad_clip > 0}
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
+
+
+class SoftActorCritic:
+    off_policy = True
+    centralised_critic = True
+    networks: dict[str, torch.nn.Module]
+    optimizers: dict[str, torch.optim.Optimizer]
+
+    def init_temperature(self, spec: EnvSpec, cfg: Any) -> None:
+        self.log_alpha = torch.tensor(math.log(cfg.initial_alpha), requires_grad=True)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr)
+        self.target_entropy = (cfg.target_entropy if cfg.target_entropy_fraction is None
+                               else cfg.target_entropy_fraction * math.log(spec.n_actions))
+        self.last_target_update = 0  # episodes done at the last hard copy
+        self.updates = 0
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.detach().exp())
+
+    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
+        return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name)
+
+    def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Agent inputs [B, T+1, n, in]: obs, last action (none at t = 0), agent id."""
+        actions = batch["actions"]
+        last = torch.cat([torch.full_like(actions[:, :1], -1), actions], dim=1)  # [B, T+1, n]
+        return agent_inputs(batch["obs"], last, self.spec.n_actions)
+
+    def alpha_step(self, entropy: torch.Tensor) -> torch.Tensor:
+        """Temperature: log_alpha (H_mean - H_target), entropy held constant (paper eq. 26): alpha rises
+        when the policy's entropy falls below the target, and falls above it."""
+        loss = self.log_alpha * (entropy.detach() - self.target_entropy)
+        if self.cfg.learn_alpha:
+            self.alpha_opt.zero_grad(set_to_none=True)
+            loss.backward()
+            self.alpha_opt.step()
+        return loss.detach()
+
+    def on_episodes(self, episodes_done: int) -> None:
+        """Hard target copies every target_update_interval episodes (Algorithm 1)."""
+        interval = self.cfg.target_update_interval
+        if episodes_done - self.last_target_update >= interval:
+            for name, net in self.networks.items():
+                if f"target_{name}" in self.networks:
+                    self.networks[f"target_{name}"].load_state_dict(net.state_dict())
+            self.last_target_update = episodes_done // interval * interval  # no drift when it doesn't divide
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {name: net.state_dict() for name, net in self.networks.items()}
+        state.update({f"{name}_opt": opt.state_dict() for name, opt in self.optimizers.items()})
+        state.update(log_alpha=self.log_alpha.detach().clone(), alpha_opt=self.alpha_opt.state_dict(),
+                     last_target_update=self.last_target_update, updates=self.updates)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for name, net in self.networks.items():
+            net.load_state_dict(state[name])
+        for name, opt in self.optimizers.items():
+            opt.load_state_dict(state[f"{name}_opt"])
+        with torch.no_grad():
+            self.log_alpha.copy_(state["log_alpha"])
+        self.alpha_opt.load_state_dict(state["alpha_opt"])
+        self.last_target_update = int(state["last_target_update"])
+        self.updates = int(state["updates"])
+
+
+def soft_entropy(logits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(pi, log pi, entropy) of categorical logits [..., A]."""
+    log_pi = F.log_softmax(logits, -1)
+    pi = log_pi.exp()
+    return pi, log_pi, -(pi * log_pi).sum(-1)

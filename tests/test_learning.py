@@ -17,7 +17,7 @@ FAST = {"actor_lr": 1e-3, "critic_lr": 1e-3, "updates_per_episode": 1.0, "batch_
         "eval_interval": 20_000, "eval_episodes": 32, "checkpoint_interval": 1_000_000}
 
 
-@pytest.mark.parametrize("algo", ["fmasac", "masac"])
+@pytest.mark.parametrize("algo", ["fmasac", "masac", "maddpg", "mappo"])
 def test_learns_to_track_on_a_small_scenario(tmp_path, algo):
     spec = RunSpec.from_settings(algo, "3v3", 0, {**SMALL, **FAST}, total_steps=80_000)
     run = Run.create(tmp_path / "small", spec)

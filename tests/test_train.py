@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import signal
 import subprocess
@@ -14,8 +15,10 @@ import pytest
 import torch
 import yaml
 
+from swarmtrack.algos import ALGOS
 from swarmtrack.cli import main
-from swarmtrack.train import Run, RunSpec, load_trained_policy
+from swarmtrack.env.config import PARAMETERS as ENV_PARAMETERS
+from swarmtrack.train import Run, RunSpec, TrainConfig, load_trained_policy
 from swarmtrack.train.checkpoint import latest_checkpoint, load_state
 
 # A tiny run: 1 UAV, 1 target, 10-step episodes, 2 episodes per rollout, updates from the 4th episode.
@@ -25,8 +28,12 @@ TINY = {"n_uavs": 1, "n_targets": 1, "map_size": 800.0, "episode_limit": 10, "su
         "target_update_interval": 4}
 
 
-def tiny_spec(steps: int = 120, seed: int = 0, **extra) -> RunSpec:
-    return RunSpec.from_settings("fmasac", "3v3", seed, {**TINY, **extra}, total_steps=steps)
+def tiny_spec(steps: int = 120, seed: int = 0, algo: str = "fmasac", **extra) -> RunSpec:
+    entry = ALGOS[algo]
+    names = {f.name for f in dataclasses.fields(entry.config)} | {f.name for f in dataclasses.fields(TrainConfig)}
+    settings = {k: v for k, v in {**TINY, **extra}.items() if k in names or k in ENV_PARAMETERS}
+    settings.setdefault("num_envs", 2)
+    return RunSpec.from_settings(algo, "3v3", seed, settings, total_steps=steps)
 
 
 def read_metrics(run_dir: Path) -> list[dict[str, str]]:
@@ -35,8 +42,7 @@ def read_metrics(run_dir: Path) -> list[dict[str, str]]:
 
 
 def learner_params(run: Run) -> list[torch.Tensor]:
-    return [p.detach().clone() for m in (run.learner.actor, run.learner.critic, run.learner.mixer)
-            for p in m.parameters()]
+    return [p.detach().clone() for m in run.learner.networks.values() for p in m.parameters()]
 
 
 def test_run_folder_holds_config_metrics_events_checkpoints(tmp_path):
@@ -66,8 +72,9 @@ def test_same_seed_same_run_and_a_different_seed_differs(tmp_path):
     assert not all(torch.equal(x, y) for x, y in zip(learner_params(runs[0]), learner_params(runs[2]), strict=True))
 
 
-def test_resume_continues_exactly(tmp_path, monkeypatch):
-    whole = Run.create(tmp_path / "whole", tiny_spec())
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_resume_continues_exactly(tmp_path, monkeypatch, algo):
+    whole = Run.create(tmp_path / "whole", tiny_spec(algo=algo))
     whole.train(progress=False)
 
     calls = {"n": 0}
@@ -80,15 +87,15 @@ def test_resume_continues_exactly(tmp_path, monkeypatch):
         original(self)
 
     monkeypatch.setattr(Run, "_iteration", dies_on_the_fourth_rollout)
-    broken = Run.create(tmp_path / "broken", tiny_spec())
+    broken = Run.create(tmp_path / "broken", tiny_spec(algo=algo))
     with pytest.raises(KeyboardInterrupt):
         broken.train(progress=False)
     monkeypatch.setattr(Run, "_iteration", original)
     resumed = Run.resume(tmp_path / "broken")
-    assert resumed.env_steps == 60 and resumed.buffer.size == 6
+    assert resumed.env_steps == 60 and resumed.buffer.size == (6 if resumed.learner.off_policy else 0)
     resumed.train(progress=False)
     assert all(torch.equal(x, y) for x, y in zip(learner_params(whole), learner_params(resumed), strict=True))
-    assert resumed.learner.alpha == whole.learner.alpha
+    assert getattr(resumed.learner, "alpha", None) == getattr(whole.learner, "alpha", None)
     ckpts = lambda d: sorted(p.name for p in (d / "checkpoints").glob("step_*"))  # noqa: E731
     assert ckpts(tmp_path / "whole") == ckpts(tmp_path / "broken")  # no extra checkpoint after resuming
     drop = {"wall_time"}

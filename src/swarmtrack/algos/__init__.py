@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .fmasac import FMASAC, FMASACConfig
+from .maddpg import MADDPG, MADDPGConfig
+from .mappo import MAPPO, MAPPOConfig
 from .masac import MASAC, MASACConfig
 
 
@@ -25,6 +27,9 @@ ALGOS: dict[str, AlgoEntry] = {
     "fmasac-no-ser": AlgoEntry(FMASAC, FMASACConfig, train_overrides={"use_ser": False},
                                about="ablation: SER weight kappa = 0 throughout training"),
     "masac": AlgoEntry(MASAC, MASACConfig, about="per-agent centralised soft critics, no mixer (paper 3.2)"),
+    "maddpg": AlgoEntry(MADDPG, MADDPGConfig, about="centralised critics, straight-through Gumbel-softmax actors"),
+    "mappo": AlgoEntry(MAPPO, MAPPOConfig, train_overrides={"num_envs": 16},
+                       about="on-policy: clipped surrogate, GAE, centralised V(s); 16 fresh episodes a batch"),
 }
 
 
@@ -34,4 +39,5 @@ def algo_entry(name: str) -> AlgoEntry:
     return ALGOS[name]
 
 
-__all__ = ["ALGOS", "AlgoEntry", "FMASAC", "FMASACConfig", "MASAC", "MASACConfig", "algo_entry"]
+__all__ = ["ALGOS", "AlgoEntry", "FMASAC", "FMASACConfig", "MADDPG", "MADDPGConfig", "MAPPO", "MAPPOConfig",
+           "MASAC", "MASACConfig", "algo_entry"]

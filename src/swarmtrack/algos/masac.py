@@ -141,9 +141,9 @@ class MASAC(SoftActorCritic):
                 "losses/alpha": float(alpha_loss), "alpha": self.alpha, "entropy": float(entropy),
                 "grad_norm/critic": float(critic_grad), "grad_norm/actor": float(actor_grad)}
 
-    def state_dict(self) -> dict:
-        return {**super().state_dict(), "generator": self.generator.get_state()}
+    def extra_state(self) -> dict:
+        return {**super().extra_state(), "generator": self.generator.get_state()}
 
-    def load_state_dict(self, state: dict) -> None:
-        super().load_state_dict(state)
+    def load_extra_state(self, state: dict) -> None:
+        super().load_extra_state(state)
         self.generator.set_state(state["generator"])

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
-from torch.nn import functional as F
 
 from ..nn import agent_inputs
 from .base import EnvSpec, RecurrentPolicy
@@ -62,11 +61,50 @@ class SoftConfig:
                 raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
 
 
-class SoftActorCritic:
+class RecurrentLearner:
+    """Acting with a recurrent actor, the pymarl-style inputs, and checkpoints of ``networks`` and
+    ``optimizers`` plus whatever ``extra_state`` adds (tensors and plain values only)."""
+
     off_policy = True
     centralised_critic = True
     networks: dict[str, torch.nn.Module]
     optimizers: dict[str, torch.optim.Optimizer]
+    updates: int = 0
+
+    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
+        return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name)
+
+    def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Agent inputs [B, T+1, n, in]: obs, last action (none at t = 0), agent id."""
+        actions = batch["actions"]
+        last = torch.cat([torch.full_like(actions[:, :1], -1), actions], dim=1)  # [B, T+1, n]
+        return agent_inputs(batch["obs"], last, self.spec.n_actions)
+
+    def on_episodes(self, episodes_done: int) -> None:
+        pass
+
+    def extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {name: net.state_dict() for name, net in self.networks.items()}
+        state.update({f"{name}_opt": opt.state_dict() for name, opt in self.optimizers.items()})
+        return {**state, "updates": self.updates, **self.extra_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for name, net in self.networks.items():
+            net.load_state_dict(state[name])
+        for name, opt in self.optimizers.items():
+            opt.load_state_dict(state[f"{name}_opt"])
+        self.updates = int(state["updates"])
+        self.load_extra_state(state)
+
+
+class SoftActorCritic(RecurrentLearner):
+    """Adds one global temperature and hard target copies (FMASAC and MASAC)."""
 
     def init_temperature(self, spec: EnvSpec, cfg: Any) -> None:
         self.log_alpha = torch.tensor(math.log(cfg.initial_alpha), requires_grad=True)
@@ -79,15 +117,6 @@ class SoftActorCritic:
     @property
     def alpha(self) -> float:
         return float(self.log_alpha.detach().exp())
-
-    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
-        return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name)
-
-    def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Agent inputs [B, T+1, n, in]: obs, last action (none at t = 0), agent id."""
-        actions = batch["actions"]
-        last = torch.cat([torch.full_like(actions[:, :1], -1), actions], dim=1)  # [B, T+1, n]
-        return agent_inputs(batch["obs"], last, self.spec.n_actions)
 
     def alpha_step(self, entropy: torch.Tensor) -> torch.Tensor:
         """Temperature: log_alpha (H_mean - H_target), entropy held constant (paper eq. 26): alpha rises
@@ -108,27 +137,12 @@ class SoftActorCritic:
                     self.networks[f"target_{name}"].load_state_dict(net.state_dict())
             self.last_target_update = episodes_done // interval * interval  # no drift when it doesn't divide
 
-    def state_dict(self) -> dict[str, Any]:
-        state = {name: net.state_dict() for name, net in self.networks.items()}
-        state.update({f"{name}_opt": opt.state_dict() for name, opt in self.optimizers.items()})
-        state.update(log_alpha=self.log_alpha.detach().clone(), alpha_opt=self.alpha_opt.state_dict(),
-                     last_target_update=self.last_target_update, updates=self.updates)
-        return state
+    def extra_state(self) -> dict[str, Any]:
+        return {"log_alpha": self.log_alpha.detach().clone(), "alpha_opt": self.alpha_opt.state_dict(),
+                "last_target_update": self.last_target_update}
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        for name, net in self.networks.items():
-            net.load_state_dict(state[name])
-        for name, opt in self.optimizers.items():
-            opt.load_state_dict(state[f"{name}_opt"])
+    def load_extra_state(self, state: dict[str, Any]) -> None:
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
         self.alpha_opt.load_state_dict(state["alpha_opt"])
         self.last_target_update = int(state["last_target_update"])
-        self.updates = int(state["updates"])
-
-
-def soft_entropy(logits: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(pi, log pi, entropy) of categorical logits [..., A]."""
-    log_pi = F.log_softmax(logits, -1)
-    pi = log_pi.exp()
-    return pi, log_pi, -(pi * log_pi).sum(-1)

@@ -207,18 +207,25 @@ class Run:
         cfg = self.spec.env_config
         kappa = np.array([ser_weight(self.episodes + b, cfg) if tc.use_ser else 0.0 for b in range(tc.num_envs)])
         episodes, metrics = collect_episodes(self.env, self.policy, kappa)
-        self.buffer.add(episodes)
         self.episodes += tc.num_envs
         self.env_steps += tc.num_envs * cfg.episode_limit
         success = metrics.success.mean(axis=1)
         self.window = (self.window + list(zip(metrics.returns.tolist(), success.tolist(), strict=True)))
         self.window = self.window[-TRAIN_WINDOW:]
+        if not self.learner.off_policy:  # on-policy: learn from the fresh episodes, then drop them
+            self.last_losses = self.learner.update({k: torch.from_numpy(v) for k, v in episodes.items()})
+        else:
+            self.buffer.add(episodes)
+            self._off_policy_updates()
+        self.learner.on_episodes(self.episodes)
+
+    def _off_policy_updates(self) -> None:
+        tc = self.spec.train
         if self.buffer.size >= tc.batch_size:
             self.update_credit += tc.updates_per_episode * tc.num_envs
             while self.update_credit >= 1.0:
                 self.last_losses = self.learner.update(self.buffer.sample(tc.batch_size, self.rng))
                 self.update_credit -= 1.0
-        self.learner.on_episodes(self.episodes)
 
     def _postfix(self) -> dict[str, str]:
         post = {"sps": f"{self.env_steps / max(self.wall_time, 1e-9):.0f}"}

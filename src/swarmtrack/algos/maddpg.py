@@ -1,0 +1,155 @@
+"""MADDPG for discrete actions (Lowe et al., 2017): per-agent centralised critics Q_i(s, a_1..a_n) and
+deterministic actors trained through a straight-through Gumbel-softmax, with soft target updates.
+
+- critic target: ``y_i = r + gamma Q_i'(s', a')``, a' the target actors' (hard Gumbel-softmax) actions;
+- critic loss: ``mean (Q_i(s, a) - y_i)^2`` over agents and steps;
+- actor loss: ``-mean Q_i(s, a_1 .. a_i^ST .. a_n) + reg * mean(logits^2)``, agent i's action a
+  straight-through Gumbel-softmax sample of its current actor and the others' actions as stored;
+- after every gradient step: ``theta' <- (1 - tau) theta' + tau theta``.
+
+Acting samples from softmax(logits) (the Gumbel-max trick makes that the hard Gumbel-softmax sample);
+evaluation is greedy. Shapes as in fmasac.py.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from ..nn import ActorSet
+from .base import EnvSpec
+from .soft import RecurrentLearner
+
+
+@dataclass(frozen=True)
+class MADDPGConfig:
+    """MADDPG settings: EPyMARL's published MADDPG defaults (Papoudakis et al., 2021: learning rates 5e-4,
+    soft target updates with tau 0.01, logits regularisation 1e-3, Gumbel temperature 1), with the
+    paper's gamma 0.99 and the same networks and replay buffer as FMASAC."""
+
+    gamma: float = 0.99
+    """Discount (the paper's Table 4)."""
+    actor_lr: float = 5e-4
+    """Actor learning rate (EPyMARL)."""
+    critic_lr: float = 5e-4
+    """Critic learning rate (EPyMARL)."""
+    tau: float = 0.01
+    """Soft target update rate per gradient step (EPyMARL; Lowe et al. use 0.01 too)."""
+    gumbel_temperature: float = 1.0
+    """Temperature of the Gumbel-softmax relaxation (EPyMARL)."""
+    logits_reg: float = 1e-3
+    """Weight of the mean squared logits in the actor loss (Lowe et al.'s implementation, EPyMARL)."""
+    hidden_dim: int = 64
+    """GRU width of the actor and width of the critic's hidden layers."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip of each optimiser (pymarl's default)."""
+    separate_actors: bool = False
+    """One actor per UAV instead of one shared actor."""
+    per_step_gru: bool = False
+    """Unroll the actor with a per-step GRUCell loop (same numbers, slower)."""
+
+    def __post_init__(self) -> None:
+        checks = {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0, "critic_lr": self.critic_lr > 0,
+                  "tau": 0 < self.tau <= 1, "gumbel_temperature": self.gumbel_temperature > 0,
+                  "logits_reg": self.logits_reg >= 0, "hidden_dim": self.hidden_dim >= 1,
+                  "grad_clip": self.grad_clip > 0}
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
+
+
+class JointActionCritic(nn.Module):
+    """Q_i(s, a_1..a_n): an MLP over the global state, every agent's one-hot action and agent i's id."""
+
+    def __init__(self, spec: EnvSpec, hidden_dim: int):
+        super().__init__()
+        n, A = spec.n_agents, spec.n_actions
+        self.net = nn.Sequential(nn.Linear(spec.state_dim + n * A + n, hidden_dim), nn.ReLU(),
+                                 nn.Linear(hidden_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, 1))
+        self.n = n
+
+    def forward(self, state: torch.Tensor, joint: torch.Tensor) -> torch.Tensor:
+        """state [B, T, S], joint [B, T, n_critics, n*A] (one joint action per agent's critic) -> [B, T, n]."""
+        B, T, n, _ = joint.shape
+        ids = torch.eye(n, dtype=state.dtype).expand(B, T, n, n)
+        return self.net(torch.cat([state.unsqueeze(2).expand(B, T, n, -1), joint, ids], -1)).squeeze(-1)
+
+
+def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
+    with torch.no_grad():
+        for t, o in zip(target.parameters(), online.parameters(), strict=True):
+            t.lerp_(o, tau)
+
+
+class MADDPG(RecurrentLearner):
+    name = "maddpg"
+
+    def __init__(self, spec: EnvSpec, cfg: MADDPGConfig, seed: int = 0):
+        torch.manual_seed(seed)
+        self.spec, self.cfg = spec, cfg
+        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        self.critic = JointActionCritic(spec, cfg.hidden_dim)
+        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
+        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.networks = {"actor": self.actor, "critic": self.critic, "target_actor": self.target_actor,
+                         "target_critic": self.target_critic}
+        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+        self.updates = 0
+
+    def _joint(self, onehot: torch.Tensor) -> torch.Tensor:
+        """[B, T, n, A] -> the same joint action for every agent's critic: [B, T, n, n*A]."""
+        B, T, n, A = onehot.shape
+        return onehot.reshape(B, T, 1, n * A).expand(B, T, n, n * A)
+
+    @torch.no_grad()
+    def targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """y_i,t = r_t + gamma Q_i'(s_{t+1}, a'_{t+1}), a' hard Gumbel-softmax actions of the target actors."""
+        logits, _ = self.target_actor(x)  # [B, T+1, n, A]
+        next_actions = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)
+        q_next = self.target_critic(batch["state"], self._joint(next_actions))  # [B, T+1, n]
+        return batch["reward"].unsqueeze(-1) + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
+
+    def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
+        T = y.shape[1]
+        onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()
+        q = self.critic(batch["state"][:, :T], self._joint(onehot))  # [B, T, n]
+        loss = F.mse_loss(q, y)
+        self.critic_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        grad = torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.grad_clip)
+        self.critic_opt.step()
+        return loss.detach(), grad
+
+    def actor_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor]):
+        T = batch["actions"].shape[1]
+        n, A = self.spec.n_agents, self.spec.n_actions
+        logits, _ = self.actor(x[:, :T])  # [B, T, n, A]
+        own = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)  # straight-through
+        stored = F.one_hot(batch["actions"], A).float()
+        mask = torch.eye(n, dtype=own.dtype).reshape(1, 1, n, n, 1)  # [.., critic i, agent j, 1]
+        joint = mask * own.unsqueeze(2) + (1 - mask) * stored.unsqueeze(2)  # agent i's own action in critic i
+        self.critic.requires_grad_(False)  # gradients flow through the critic to the actions only
+        q = self.critic(batch["state"][:, :T], joint.reshape(*joint.shape[:3], n * A))
+        self.critic.requires_grad_(True)
+        loss = -q.mean() + self.cfg.logits_reg * (logits**2).mean()
+        self.actor_opt.zero_grad(set_to_none=True)
+        loss.backward()
+        grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
+        self.actor_opt.step()
+        return loss.detach(), grad
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        x = self.inputs(batch)
+        critic_loss, critic_grad = self.critic_step(batch, self.targets(x, batch))
+        actor_loss, actor_grad = self.actor_step(x, batch)
+        soft_update(self.target_actor, self.actor, self.cfg.tau)
+        soft_update(self.target_critic, self.critic, self.cfg.tau)
+        self.updates += 1
+        return {"losses/critic": float(critic_loss), "losses/actor": float(actor_loss),
+                "grad_norm/critic": float(critic_grad), "grad_norm/actor": float(actor_grad)}

@@ -1,0 +1,168 @@
+"""MAPPO (Yu et al., 2022): a shared GRU actor, a centralised value V(s), the clipped surrogate, GAE and
+value normalisation, with several epochs over each batch of fresh episodes (on-policy).
+
+- advantages (GAE): ``delta_t = r_t + gamma V(s_{t+1}) - V(s_t)``, ``A_t = sum_k (gamma lambda)^k delta_{t+k}``;
+  a time-limit end bootstraps from V(s_T); values are de-normalised by the running return statistics;
+- actor: ``-mean min(rho A, clip(rho, 1 - eps, 1 + eps) A) - c_H H(pi)``, rho = pi / pi_old, advantages
+  normalised over the batch;
+- value: Huber loss between V(s_t) and the normalised return A_t + V_old(s_t).
+
+The behaviour policy's log-probabilities are recomputed at the start of an update, which is exact:
+the actor has not changed since it collected the episodes, and training unrolls from the same zero
+state the rollout started from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from ..nn import ActorSet
+from .base import EnvSpec
+from .soft import RecurrentLearner
+
+
+@dataclass(frozen=True)
+class MAPPOConfig:
+    """MAPPO settings: the defaults of Yu et al.'s published implementation (on-policy repo config.py:
+    learning rates 5e-4, 15 PPO epochs over 1 minibatch, clip 0.2, GAE lambda 0.95, entropy coefficient
+    0.01, Huber value loss with delta 10, gradient clip 10, ValueNorm), with the paper's gamma 0.99."""
+
+    gamma: float = 0.99
+    """Discount (the paper's Table 4)."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    actor_lr: float = 5e-4
+    """Actor learning rate."""
+    critic_lr: float = 5e-4
+    """Value network learning rate."""
+    ppo_epochs: int = 15
+    """Gradient epochs over each batch of fresh episodes (one minibatch: the whole batch)."""
+    clip: float = 0.2
+    """Surrogate clipping epsilon."""
+    entropy_coef: float = 0.01
+    """Entropy bonus weight."""
+    huber_delta: float = 10.0
+    """Huber loss threshold of the value loss (on normalised returns)."""
+    value_norm_beta: float = 0.99999
+    """Decay of the running return statistics (ValueNorm)."""
+    hidden_dim: int = 64
+    """GRU width of the actor and width of the value network."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip of each optimiser."""
+    separate_actors: bool = False
+    """One actor per UAV instead of one shared actor."""
+    per_step_gru: bool = False
+    """Unroll the actor with a per-step GRUCell loop (same numbers, slower)."""
+
+    def __post_init__(self) -> None:
+        checks = {"gamma": 0 <= self.gamma <= 1, "gae_lambda": 0 <= self.gae_lambda <= 1,
+                  "actor_lr": self.actor_lr > 0, "critic_lr": self.critic_lr > 0, "ppo_epochs": self.ppo_epochs >= 1,
+                  "clip": self.clip > 0, "entropy_coef": self.entropy_coef >= 0, "huber_delta": self.huber_delta > 0,
+                  "value_norm_beta": 0 < self.value_norm_beta < 1, "hidden_dim": self.hidden_dim >= 1,
+                  "grad_clip": self.grad_clip > 0}
+        for name, ok in checks.items():
+            if not ok:
+                raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
+
+
+def gae(reward: torch.Tensor, value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
+    """reward [B, T], value [B, T+1] (V(s_0) .. V(s_T)) -> advantages [B, T]; the end bootstraps."""
+    adv = torch.empty_like(reward)
+    running = torch.zeros_like(reward[:, 0])
+    for t in range(reward.shape[1] - 1, -1, -1):
+        delta = reward[:, t] + gamma * value[:, t + 1] - value[:, t]
+        running = delta + gamma * lam * running
+        adv[:, t] = running
+    return adv
+
+
+class ValueNorm(nn.Module):
+    """Running mean and variance of the value targets (debiased exponential averages, as MAPPO's)."""
+
+    def __init__(self, beta: float):
+        super().__init__()
+        self.beta = beta
+        self.register_buffer("mean", torch.zeros(()))
+        self.register_buffer("mean_sq", torch.zeros(()))
+        self.register_buffer("debias", torch.zeros(()))
+
+    def update(self, x: torch.Tensor) -> None:
+        with torch.no_grad():
+            self.mean.mul_(self.beta).add_(x.mean() * (1 - self.beta))
+            self.mean_sq.mul_(self.beta).add_((x**2).mean() * (1 - self.beta))
+            self.debias.mul_(self.beta).add_(1 - self.beta)
+
+    def stats(self) -> tuple[torch.Tensor, torch.Tensor]:
+        d = self.debias.clamp(min=1e-5)
+        mean = self.mean / d
+        var = (self.mean_sq / d - mean**2).clamp(min=1e-2)
+        return mean, var.sqrt()
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        mean, std = self.stats()
+        return (x - mean) / std
+
+    def denormalize(self, x: torch.Tensor) -> torch.Tensor:
+        mean, std = self.stats()
+        return x * std + mean
+
+
+class MAPPO(RecurrentLearner):
+    name = "mappo"
+    off_policy = False
+
+    def __init__(self, spec: EnvSpec, cfg: MAPPOConfig, seed: int = 0):
+        torch.manual_seed(seed)
+        self.spec, self.cfg = spec, cfg
+        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        self.value = nn.Sequential(nn.Linear(spec.state_dim, cfg.hidden_dim), nn.ReLU(),
+                                   nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))
+        self.value_norm = ValueNorm(cfg.value_norm_beta)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.critic_lr)
+        self.networks = {"actor": self.actor, "value": self.value, "value_norm": self.value_norm}
+        self.optimizers = {"actor": self.actor_opt, "value": self.value_opt}
+        self.updates = 0
+
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """Several epochs of PPO on one batch of fresh whole episodes."""
+        cfg = self.cfg
+        x = self.inputs(batch)
+        T = batch["actions"].shape[1]
+        with torch.no_grad():
+            old_logits, _ = self.actor(x[:, :T])
+            old_logp = F.log_softmax(old_logits, -1).gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
+            values = self.value_norm.denormalize(self.value(batch["state"]).squeeze(-1))  # [B, T+1]
+            adv = gae(batch["reward"], values, cfg.gamma, cfg.gae_lambda)
+            returns = adv + values[:, :T]
+            self.value_norm.update(returns)
+            target = self.value_norm.normalize(returns)
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        for _ in range(cfg.ppo_epochs):
+            logits, _ = self.actor(x[:, :T])
+            log_pi = F.log_softmax(logits, -1)
+            logp = log_pi.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)  # [B, T, n]
+            ratio = (logp - old_logp).exp()
+            a = adv.unsqueeze(-1)  # the team advantage for every agent
+            surrogate = torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a)
+            entropy = -(log_pi.exp() * log_pi).sum(-1).mean()
+            actor_loss = -surrogate.mean() - cfg.entropy_coef * entropy
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+            actor_grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
+            self.actor_opt.step()
+            v = self.value(batch["state"][:, :T]).squeeze(-1)
+            value_loss = F.huber_loss(v, target, delta=cfg.huber_delta)
+            self.value_opt.zero_grad(set_to_none=True)
+            value_loss.backward()
+            value_grad = torch.nn.utils.clip_grad_norm_(self.value.parameters(), cfg.grad_clip)
+            self.value_opt.step()
+            self.updates += 1
+        return {"losses/actor": float(actor_loss.detach()), "losses/critic": float(value_loss.detach()),
+                "entropy": float(entropy.detach()),
+                "clip_fraction": float(((ratio.detach() - 1).abs() > cfg.clip).float().mean()),
+                "grad_norm/actor": float(actor_grad), "grad_norm/critic": float(value_grad)}

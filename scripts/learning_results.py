@@ -1,6 +1,6 @@
-"""Evaluate finished FMASAC runs on 100 held-out episodes and put them beside the untrained policies.
+"""Evaluate finished training runs on 100 held-out episodes and put them beside the untrained policies.
 
-Usage: python scripts/fmasac_results.py NAME RUN_DIR [RUN_DIR ...]
+Usage: python scripts/learning_results.py NAME RUN_DIR [RUN_DIR ...]
 Writes, for each run, RUN_DIR/eval.json (via `swarmtrack evaluate`) and a copy of its small text files
 under results/runs/<run>/; then results/NAME.md, results/NAME.csv and results/NAME_learning.png.
 """
@@ -56,9 +56,10 @@ def main() -> None:
     writer.writerows(rows)
     atomic_write_bytes(Path("results") / f"{name}.csv", buf.getvalue().encode())
     prov = provenance()
-    lines = [f"# FMASAC: {', '.join(scenarios)}", "",
+    algos = sorted({s.algo for s in specs})
+    lines = [f"# {', '.join(algos)} on {', '.join(scenarios)}", "",
              f"Held-out evaluation: 100 greedy episodes per run, evaluation seed {EVAL_SEED} (the same episodes "
-             "for every row of a scenario). Made by `python scripts/fmasac_results.py` at commit "
+             "for every row of a scenario). Made by `python scripts/learning_results.py` at commit "
              f"{prov['commit']} on {prov['machine']['cpu']} ({prov['machine']['cores']} cores).", "",
              "| scenario | policy | seed | env steps | training wall time | success rate | tracked targets | "
              "mean return | bound |", "|---|---|---|---|---|---|---|---|---|"]
@@ -67,12 +68,14 @@ def main() -> None:
                      f"{r['train_wall_s'] / 60:.1f} min | {r['success_rate']:.3f} | {r['tracked_targets']:.2f} | "
                      f"{r['mean_return']:.1f} ± {r['return_std']:.1f} | {r['reachability_bound']:.2f} |")
     for scenario in scenarios:
-        group = [r for r in rows if r["scenario"] == scenario]
-        if len(group) > 1:
-            sr = np.array([r["success_rate"] for r in group])
-            ret = np.array([r["mean_return"] for r in group])
-            lines.append(f"| {scenario} | fmasac, mean of {len(group)} seeds | | | | {sr.mean():.3f} ± {sr.std():.3f} |"
-                         f" | {ret.mean():.1f} ± {ret.std():.1f} (across seeds) | |")
+        for algo in algos:
+            group = [r for r in rows if r["scenario"] == scenario and r["algo"] == algo]
+            if len(group) > 1:
+                sr = np.array([r["success_rate"] for r in group])
+                ret = np.array([r["mean_return"] for r in group])
+                lines.append(f"| {scenario} | {algo}, mean of {len(group)} seeds | | | | "
+                             f"{sr.mean():.3f} ± {sr.std():.3f} | | "
+                             f"{ret.mean():.1f} ± {ret.std():.1f} (across seeds) | |")
         for policy in ("random", "greedy", "oracle"):
             rec = refs[(scenario, policy)]
             lines.append(f"| {scenario} | {policy} | | | | {rec['success_rate']:.3f} | {rec['tracked_targets']:.2f} | "
@@ -82,7 +85,8 @@ def main() -> None:
     atomic_write_bytes(Path("results") / f"{name}.md", ("\n".join(lines) + "\n").encode())
     scenario = scenarios[0]
     plot_learning_curves(run_dirs, Path("results") / f"{name}_learning.png",
-                         f"FMASAC learning curves ({', '.join(scenarios)}; 32 validation episodes per point)",
+                         f"learning curves: {', '.join(algos)} on {', '.join(scenarios)} "
+                         "(32 validation episodes a point)",
                          {"greedy": refs[(scenario, "greedy")]["success_rate"],
                           "oracle": refs[(scenario, "oracle")]["success_rate"]})
 

@@ -28,7 +28,7 @@ from swarmtrack.train import RunSpec
 def main() -> None:
     name, run_dirs = sys.argv[1], [Path(d) for d in sys.argv[2:]]
     specs = [RunSpec.load(d) for d in run_dirs]
-    scenarios = sorted({s.scenario for s in specs})
+    scenarios = list(dict.fromkeys(s.scenario for s in specs))  # in the order given
     rows = []
     for d, spec in zip(run_dirs, specs, strict=True):
         subprocess.run([sys.executable, "-m", "swarmtrack.cli", "evaluate", str(d), "--episodes", "100"], check=True)
@@ -88,7 +88,9 @@ def main() -> None:
                          f"learning curves: {', '.join(algos)} on {', '.join(scenarios)} "
                          "(32 validation episodes a point)",
                          {"greedy": refs[(scenario, "greedy")]["success_rate"],
-                          "oracle": refs[(scenario, "oracle")]["success_rate"]})
+                          "oracle": refs[(scenario, "oracle")]["success_rate"]},
+                         mean_of=[d.name for d, s in zip(run_dirs, specs, strict=True) if s.scenario == scenario],
+                         mean_label=f"mean ({scenario})")
 
 
 if __name__ == "__main__":

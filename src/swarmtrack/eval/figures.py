@@ -22,8 +22,10 @@ def read_metrics(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
 
 
 def plot_learning_curves(run_dirs: Sequence[str | os.PathLike], path: str | os.PathLike, title: str,
-                         references: dict[str, float] | None = None) -> Path:
-    """Success rate, return and distances over training, one line per run plus the mean across runs.
+                         references: dict[str, float] | None = None, mean_of: Sequence[str] | None = None,
+                         mean_label: str = "mean") -> Path:
+    """Success rate, return and distances over training, one line per run plus the mean of the runs
+    named in ``mean_of`` (default: all of them, when there are several).
 
     ``references`` draws horizontal lines on the success panel (e.g. greedy, oracle, the bound).
     """
@@ -43,10 +45,11 @@ def plot_learning_curves(run_dirs: Sequence[str | os.PathLike], path: str | os.P
             line = ax.plot(m["env_steps"] / 1e3, m[key], lw=1.2, alpha=0.8, label=name, color=f"C{i}")
             if key == "success_rate":  # the paper's training success (stochastic, 80-episode window)
                 ax.plot(m["env_steps"] / 1e3, m["train_success_rate"], lw=1, ls=":", color=line[0].get_color())
-        if len(runs) > 1:
-            steps = min(len(m["env_steps"]) for _, m in runs)
-            mean = np.nanmean([m[key][:steps] for _, m in runs], axis=0)
-            ax.plot(runs[0][1]["env_steps"][:steps] / 1e3, mean, color="black", lw=2, label="mean")
+        group = [m for name, m in runs if mean_of is None or name in mean_of]
+        if len(group) > 1:
+            steps = min(len(m["env_steps"]) for m in group)
+            mean = np.nanmean([m[key][:steps] for m in group], axis=0)
+            ax.plot(group[0]["env_steps"][:steps] / 1e3, mean, color="black", lw=2, label=mean_label)
         if key == "success_rate":
             for ref, value in (references or {}).items():
                 ax.axhline(value, ls="--", lw=1, color="gray")

@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 import torch
+from helpers import params, same
+from helpers import random_batch as _random_batch
 
 from swarmtrack.algos import FMASAC, FMASACConfig
 from swarmtrack.algos.base import EnvSpec
@@ -16,21 +18,7 @@ from swarmtrack.nn import LinearMonotonicMixer, RecurrentAgentNet, agent_inputs,
 SPEC = EnvSpec(n_agents=3, n_actions=5, obs_dim=7, state_dim=9, episode_limit=6)
 
 
-def random_batch(B: int = 4, spec: EnvSpec = SPEC, seed: int = 0) -> dict[str, torch.Tensor]:
-    g = torch.Generator().manual_seed(seed)
-    T, n = spec.episode_limit, spec.n_agents
-    return {"obs": torch.randn(B, T + 1, n, spec.obs_dim, generator=g),
-            "state": torch.randn(B, T + 1, spec.state_dim, generator=g),
-            "actions": torch.randint(0, spec.n_actions, (B, T, n), generator=g),
-            "reward": torch.randn(B, T, generator=g)}
 
-
-def params(module: torch.nn.Module) -> list[torch.Tensor]:
-    return [p.detach().clone() for p in module.parameters()]
-
-
-def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
-    return all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
 
 
 # ---------------------------------------------------------------- TD(lambda)
@@ -261,3 +249,7 @@ def test_bad_config_values():
     for bad in ({"gamma": 1.5}, {"actor_lr": 0.0}, {"target_update_interval": 0}, {"initial_alpha": -1.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             FMASACConfig(**bad)
+
+
+def random_batch(B: int = 4, seed: int = 0, spec: EnvSpec | None = None) -> dict[str, torch.Tensor]:
+    return _random_batch(spec or SPEC, B, seed)

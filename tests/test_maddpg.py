@@ -5,6 +5,8 @@ from __future__ import annotations
 import io
 
 import torch
+from helpers import params
+from helpers import random_batch as _random_batch
 from torch.nn import functional as F
 
 from swarmtrack.algos import MADDPG, MADDPGConfig
@@ -14,17 +16,6 @@ from swarmtrack.algos.maddpg import soft_update
 SPEC = EnvSpec(n_agents=3, n_actions=4, obs_dim=5, state_dim=7, episode_limit=5)
 
 
-def random_batch(B: int = 3, seed: int = 0) -> dict[str, torch.Tensor]:
-    g = torch.Generator().manual_seed(seed)
-    T, n = SPEC.episode_limit, SPEC.n_agents
-    return {"obs": torch.randn(B, T + 1, n, SPEC.obs_dim, generator=g),
-            "state": torch.randn(B, T + 1, SPEC.state_dim, generator=g),
-            "actions": torch.randint(0, SPEC.n_actions, (B, T, n), generator=g),
-            "reward": torch.randn(B, T, generator=g)}
-
-
-def params(module):
-    return [p.detach().clone() for p in module.parameters()]
 
 
 def test_targets_by_brute_force():
@@ -103,3 +94,7 @@ def test_same_seed_same_losses_and_checkpoint_round_trip():
     ra = a.update(random_batch(seed=1))
     torch.set_rng_state(rng)
     assert ra == c.update(random_batch(seed=1))
+
+
+def random_batch(B: int = 3, seed: int = 0, spec: EnvSpec | None = None) -> dict[str, torch.Tensor]:
+    return _random_batch(spec or SPEC, B, seed)

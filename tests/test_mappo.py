@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from helpers import random_batch as _random_batch
 
 from swarmtrack.algos import MAPPO, MAPPOConfig
 from swarmtrack.algos.base import EnvSpec
@@ -11,14 +12,6 @@ from swarmtrack.algos.mappo import ValueNorm, gae
 
 SPEC = EnvSpec(n_agents=2, n_actions=3, obs_dim=4, state_dim=6, episode_limit=6)
 
-
-def random_batch(B: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:
-    g = torch.Generator().manual_seed(seed)
-    T, n = SPEC.episode_limit, SPEC.n_agents
-    return {"obs": torch.randn(B, T + 1, n, SPEC.obs_dim, generator=g),
-            "state": torch.randn(B, T + 1, SPEC.state_dim, generator=g),
-            "actions": torch.randint(0, SPEC.n_actions, (B, T, n), generator=g),
-            "reward": torch.randn(B, T, generator=g)}
 
 
 def test_gae_matches_brute_force():
@@ -80,3 +73,7 @@ def test_same_seed_same_update():
     a = MAPPO(SPEC, MAPPOConfig(), seed=3).update(random_batch())
     b = MAPPO(SPEC, MAPPOConfig(), seed=3).update(random_batch())
     assert a == b
+
+
+def random_batch(B: int = 4, seed: int = 0, spec: EnvSpec | None = None) -> dict[str, torch.Tensor]:
+    return _random_batch(spec or SPEC, B, seed)

@@ -6,6 +6,8 @@ import io
 import math
 
 import torch
+from helpers import params
+from helpers import random_batch as _random_batch
 
 from swarmtrack.algos import MASAC, MASACConfig
 from swarmtrack.algos.base import EnvSpec
@@ -13,17 +15,6 @@ from swarmtrack.algos.base import EnvSpec
 SPEC = EnvSpec(n_agents=3, n_actions=4, obs_dim=5, state_dim=7, episode_limit=5)
 
 
-def random_batch(B: int = 3, seed: int = 0) -> dict[str, torch.Tensor]:
-    g = torch.Generator().manual_seed(seed)
-    T, n = SPEC.episode_limit, SPEC.n_agents
-    return {"obs": torch.randn(B, T + 1, n, SPEC.obs_dim, generator=g),
-            "state": torch.randn(B, T + 1, SPEC.state_dim, generator=g),
-            "actions": torch.randint(0, SPEC.n_actions, (B, T, n), generator=g),
-            "reward": torch.randn(B, T, generator=g)}
-
-
-def params(module):
-    return [p.detach().clone() for p in module.parameters()]
 
 
 def test_critic_is_centralised_over_others_observations_and_actions():
@@ -99,3 +90,7 @@ def test_single_agent_has_no_other_actions():
     batch = {"obs": torch.randn(2, 4, 1, 4, generator=g), "state": torch.randn(2, 4, 4, generator=g),
              "actions": torch.randint(0, 3, (2, 3, 1), generator=g), "reward": torch.randn(2, 3, generator=g)}
     assert math.isfinite(learner.update(batch)["losses/critic"])
+
+
+def random_batch(B: int = 3, seed: int = 0, spec: EnvSpec | None = None) -> dict[str, torch.Tensor]:
+    return _random_batch(spec or SPEC, B, seed)

@@ -34,6 +34,23 @@ class EnvSpec:
         return self.obs_dim + self.n_actions + self.n_agents
 
 
+def check_config(cfg: Any, checks: dict[str, bool]) -> None:
+    """Raise ValueError naming the first field whose check failed."""
+    for name, ok in checks.items():
+        if not ok:
+            raise ValueError(f"{name} has an impossible value: {getattr(cfg, name)!r}")
+
+
+def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:
+    """zero_grad, backward, clip the gradient norm, step; returns the norm before clipping."""
+    parameters = list(parameters)
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    norm = torch.nn.utils.clip_grad_norm_(parameters, clip)
+    optimizer.step()
+    return norm
+
+
 class Learner(Protocol):
     name: str
     off_policy: bool  # trains from a replay buffer of episodes (else from fresh episodes)

@@ -11,14 +11,13 @@ Shapes: B episodes of T steps, n agents, A = N_a actions. ``obs [B, T+1, n, D]``
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import torch
 from torch.nn import functional as F
 
-from ..nn import ActorSet, LinearMonotonicMixer, RecurrentAgentNet
-from .base import EnvSpec
+from ..nn import LinearMonotonicMixer, RecurrentAgentNet
+from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
 
 
@@ -60,22 +59,11 @@ class FMASAC(SoftActorCritic):
 
     def __init__(self, spec: EnvSpec, cfg: FMASACConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.spec, self.cfg = spec, cfg
-        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
-        self.critic = RecurrentAgentNet(spec.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru)
-        self.mixer = LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)
-        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
-        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.target_mixer = copy.deepcopy(self.mixer).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam([*self.critic.parameters(), *self.mixer.parameters()], lr=cfg.critic_lr)
-        self.networks = {"actor": self.actor, "critic": self.critic, "mixer": self.mixer,
-                         "target_actor": self.target_actor, "target_critic": self.target_critic,
-                         "target_mixer": self.target_mixer}
-        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+        self.init_actor_critic(spec, cfg, lambda: {  # + target copies of each
+            "critic": RecurrentAgentNet(spec.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru),
+            "mixer": LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)})
         self.init_temperature(spec, cfg)
 
-    # ------------------------------------------------------------------ one update
     @torch.no_grad()
     def soft_targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """TD(lambda) targets G [B, T] from the soft value of the next states (eq. 22-24).
@@ -103,11 +91,8 @@ class FMASAC(SoftActorCritic):
         w, b = self.mixer.weights(batch["state"][:, :T])  # [B, T, n], [B, T]
         q_tot = (w * q_taken).sum(-1) + b  # the mixer's forward, keeping w for the actor
         loss = F.mse_loss(q_tot, G)
-        self.critic_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_([*self.critic.parameters(), *self.mixer.parameters()],
-                                              self.cfg.grad_clip)
-        self.critic_opt.step()
+        grad = gradient_step(self.critic_opt, loss, [*self.critic.parameters(), *self.mixer.parameters()],
+                             self.cfg.grad_clip)
         return loss.detach(), grad, q_tot.detach(), q.detach(), w.detach()
 
     def actor_step(self, x: torch.Tensor, q_fixed: torch.Tensor, w: torch.Tensor):
@@ -120,10 +105,7 @@ class FMASAC(SoftActorCritic):
         log_pi = F.log_softmax(logits, -1)  # [B, T, n, A]
         pi = log_pi.exp()
         loss = (pi * (alpha * log_pi - w.unsqueeze(-1) * q_fixed)).sum(-1).sum(-1).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
-        self.actor_opt.step()
+        grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad, -(pi * log_pi).sum(-1).mean().detach()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:

@@ -13,15 +13,13 @@ evaluation is greedy. Shapes as in fmasac.py.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..nn import ActorSet
-from .base import EnvSpec
+from .base import EnvSpec, check_config, gradient_step
 from .soft import RecurrentLearner
 
 
@@ -57,9 +55,7 @@ class MADDPGConfig:
                   "tau": 0 < self.tau <= 1, "gumbel_temperature": self.gumbel_temperature > 0,
                   "logits_reg": self.logits_reg >= 0, "hidden_dim": self.hidden_dim >= 1,
                   "grad_clip": self.grad_clip > 0}
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
+        check_config(self, checks)
 
 
 class JointActionCritic(nn.Module):
@@ -90,16 +86,7 @@ class MADDPG(RecurrentLearner):
 
     def __init__(self, spec: EnvSpec, cfg: MADDPGConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.spec, self.cfg = spec, cfg
-        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
-        self.critic = JointActionCritic(spec, cfg.hidden_dim)
-        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
-        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
-        self.networks = {"actor": self.actor, "critic": self.critic, "target_actor": self.target_actor,
-                         "target_critic": self.target_critic}
-        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+        self.init_actor_critic(spec, cfg, lambda: {"critic": JointActionCritic(spec, cfg.hidden_dim)})
         self.updates = 0
 
     def _joint(self, onehot: torch.Tensor) -> torch.Tensor:
@@ -120,10 +107,7 @@ class MADDPG(RecurrentLearner):
         onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()
         q = self.critic(batch["state"][:, :T], self._joint(onehot))  # [B, T, n]
         loss = F.mse_loss(q, y)
-        self.critic_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.grad_clip)
-        self.critic_opt.step()
+        grad = gradient_step(self.critic_opt, loss, self.critic.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad
 
     def actor_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor]):
@@ -138,10 +122,7 @@ class MADDPG(RecurrentLearner):
         q = self.critic(batch["state"][:, :T], joint.reshape(*joint.shape[:3], n * A))
         self.critic.requires_grad_(True)
         loss = -q.mean() + self.cfg.logits_reg * (logits**2).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
-        self.actor_opt.step()
+        grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:

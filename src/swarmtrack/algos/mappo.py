@@ -21,7 +21,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from ..nn import ActorSet
-from .base import EnvSpec
+from .base import EnvSpec, check_config, gradient_step
 from .soft import RecurrentLearner
 
 
@@ -64,9 +64,7 @@ class MAPPOConfig:
                   "clip": self.clip > 0, "entropy_coef": self.entropy_coef >= 0, "huber_delta": self.huber_delta > 0,
                   "value_norm_beta": 0 < self.value_norm_beta < 1, "hidden_dim": self.hidden_dim >= 1,
                   "grad_clip": self.grad_clip > 0}
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
+        check_config(self, checks)
 
 
 def gae(reward: torch.Tensor, value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
@@ -151,16 +149,10 @@ class MAPPO(RecurrentLearner):
             surrogate = torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a)
             entropy = -(log_pi.exp() * log_pi).sum(-1).mean()
             actor_loss = -surrogate.mean() - cfg.entropy_coef * entropy
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
-            actor_grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.grad_clip)
-            self.actor_opt.step()
+            actor_grad = gradient_step(self.actor_opt, actor_loss, self.actor.parameters(), cfg.grad_clip)
             v = self.value(batch["state"][:, :T]).squeeze(-1)
             value_loss = F.huber_loss(v, target, delta=cfg.huber_delta)
-            self.value_opt.zero_grad(set_to_none=True)
-            value_loss.backward()
-            value_grad = torch.nn.utils.clip_grad_norm_(self.value.parameters(), cfg.grad_clip)
-            self.value_opt.step()
+            value_grad = gradient_step(self.value_opt, value_loss, self.value.parameters(), cfg.grad_clip)
             self.updates += 1
         return {"losses/actor": float(actor_loss.detach()), "losses/critic": float(value_loss.detach()),
                 "entropy": float(entropy.detach()),

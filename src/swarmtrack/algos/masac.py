@@ -16,15 +16,13 @@ Shapes as in fmasac.py: ``obs [B, T+1, n, D]``, ``state [B, T+1, S]``, ``actions
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..nn import ActorSet
-from .base import EnvSpec
+from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
 
 
@@ -70,16 +68,7 @@ class MASAC(SoftActorCritic):
 
     def __init__(self, spec: EnvSpec, cfg: MASACConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.spec, self.cfg = spec, cfg
-        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
-        self.critic = CentralCritic(spec, cfg.hidden_dim)
-        self.target_actor = copy.deepcopy(self.actor).requires_grad_(False)
-        self.target_critic = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
-        self.networks = {"actor": self.actor, "critic": self.critic, "target_actor": self.target_actor,
-                         "target_critic": self.target_critic}
-        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+        self.init_actor_critic(spec, cfg, lambda: {"critic": CentralCritic(spec, cfg.hidden_dim)})
         self.init_temperature(spec, cfg)
         self.generator = torch.Generator().manual_seed(seed + 7)  # the sampled other agents' actions
 
@@ -108,10 +97,7 @@ class MASAC(SoftActorCritic):
         q = self.critic.values(hist, onehot)  # [B, T, n, A]
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
         loss = F.mse_loss(q_taken, y)  # eq. 1, averaged over agents and steps
-        self.critic_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.grad_clip)
-        self.critic_opt.step()
+        grad = gradient_step(self.critic_opt, loss, self.critic.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad, hist.detach()
 
     def actor_step(self, x: torch.Tensor, hist: torch.Tensor):
@@ -124,10 +110,7 @@ class MASAC(SoftActorCritic):
         with torch.no_grad():
             q = self.critic.values(hist, self._sample(pi.detach()))  # [B, T, n, A]
         loss = (pi * (alpha * log_pi - q)).sum(-1).sum(-1).mean()
-        self.actor_opt.zero_grad(set_to_none=True)
-        loss.backward()
-        grad = torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
-        self.actor_opt.step()
+        grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad, -(pi * log_pi).sum(-1).mean().detach()
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:

@@ -7,14 +7,16 @@ A learner built on `SoftActorCritic` lists its networks in ``networks`` (name ->
 
 from __future__ import annotations
 
+import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import torch
 
-from ..nn import agent_inputs
-from .base import EnvSpec, RecurrentPolicy
+from ..nn import ActorSet, agent_inputs
+from .base import EnvSpec, RecurrentPolicy, check_config
 
 
 @dataclass(frozen=True)
@@ -56,9 +58,7 @@ class SoftConfig:
                   "alpha_lr": self.alpha_lr > 0, "initial_alpha": self.initial_alpha > 0,
                   "hidden_dim": self.hidden_dim >= 1, "target_update_interval": self.target_update_interval >= 1,
                   "grad_clip": self.grad_clip > 0}
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(f"{name} has an impossible value: {getattr(self, name)!r}")
+        check_config(self, checks)
 
 
 class RecurrentLearner:
@@ -70,6 +70,24 @@ class RecurrentLearner:
     networks: dict[str, torch.nn.Module]
     optimizers: dict[str, torch.optim.Optimizer]
     updates: int = 0
+
+    def init_actor_critic(self, spec: EnvSpec, cfg: Any,
+                          make_critics: Callable[[], dict[str, torch.nn.Module]]) -> None:
+        """The recurrent actor(s), then the critic networks ``make_critics()`` builds (all trained by one
+        optimiser; built after the actor, so a seed gives the same weights as before this helper), a
+        frozen target copy of each, and the two Adam optimisers. Call after torch.manual_seed(seed)."""
+        self.spec, self.cfg = spec, cfg
+        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        critics = make_critics()
+        self.networks = {"actor": self.actor, **critics}
+        for name, net in list(self.networks.items()):
+            self.networks[f"target_{name}"] = copy.deepcopy(net).requires_grad_(False)
+            setattr(self, name, net)
+            setattr(self, f"target_{name}", self.networks[f"target_{name}"])
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam([p for net in critics.values() for p in net.parameters()],
+                                           lr=cfg.critic_lr)
+        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
 
     def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
         return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name)

@@ -1,0 +1,25 @@
+"""Small helpers the learner tests share."""
+
+from __future__ import annotations
+
+import torch
+
+from swarmtrack.algos.base import EnvSpec
+
+
+def random_batch(spec: EnvSpec, B: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:
+    """A batch of B random whole episodes shaped like the replay buffer's."""
+    g = torch.Generator().manual_seed(seed)
+    T, n = spec.episode_limit, spec.n_agents
+    return {"obs": torch.randn(B, T + 1, n, spec.obs_dim, generator=g),
+            "state": torch.randn(B, T + 1, spec.state_dim, generator=g),
+            "actions": torch.randint(0, spec.n_actions, (B, T, n), generator=g),
+            "reward": torch.randn(B, T, generator=g)}
+
+
+def params(module: torch.nn.Module) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in module.parameters()]
+
+
+def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
+    return all(torch.equal(x, y) for x, y in zip(a, b, strict=True))

@@ -84,13 +84,15 @@ def main() -> None:
               "Per-run config.yaml, metrics.csv and eval.json: `results/runs/<run>/`."]
     atomic_write_bytes(Path("results") / f"{name}.md", ("\n".join(lines) + "\n").encode())
     scenario = scenarios[0]
+    # the mean line only averages seeds of one learner on one scenario (the first run's)
+    seeds_of_first = [d.name for d, s in zip(run_dirs, specs, strict=True)
+                      if (s.algo, s.scenario) == (specs[0].algo, specs[0].scenario)]
     plot_learning_curves(run_dirs, Path("results") / f"{name}_learning.png",
                          f"learning curves: {', '.join(algos)} on {', '.join(scenarios)} "
                          "(32 validation episodes a point)",
                          {"greedy": refs[(scenario, "greedy")]["success_rate"],
                           "oracle": refs[(scenario, "oracle")]["success_rate"]},
-                         mean_of=[d.name for d, s in zip(run_dirs, specs, strict=True) if s.scenario == scenario],
-                         mean_label=f"mean ({scenario})")
+                         mean_of=seeds_of_first, mean_label=f"mean ({specs[0].algo}, {scenario})")
 
 
 if __name__ == "__main__":

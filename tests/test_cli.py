@@ -92,5 +92,5 @@ def test_render(tmp_path, capsys, suffix):
 def test_console_script_help_lists_every_verb():
     res = subprocess.run([sys.executable, "-m", "swarmtrack.cli", "--help"], capture_output=True, text=True)
     assert res.returncode == 0
-    for verb in ("evaluate", "render", "bound", "bench"):
+    for verb in ("train", "evaluate", "render", "bound", "bench"):
         assert verb in res.stdout

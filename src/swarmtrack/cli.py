@@ -164,10 +164,10 @@ def cmd_bench(args) -> int:
         result["update_provenance"] = provenance()
     tables = [t for t in (format_table(result) if result["results"] else "", format_update_table(result["update"]))
               if t]
-    prov = result.get("provenance") or result["update_provenance"]
-    machine = prov["machine"]
-    header = (f"# swarmtrack bench\n\nMade by `swarmtrack bench` at commit {prov['commit']} on {machine['cpu']} "
-              f"({machine['cores']} cores).\n\n")
+    parts = [(name, result.get(key)) for name, key in (("throughput", "provenance"), ("update", "update_provenance"))]
+    header = "# swarmtrack bench\n\n" + "".join(
+        f"The {name} tables: `swarmtrack bench` at commit {prov['commit']} on {prov['machine']['cpu']} "
+        f"({prov['machine']['cores']} cores).\n" for name, prov in parts if prov) + "\n"
     write_bench(result, out)
     md = out.with_suffix(".md")
     atomic_write_bytes(md, (header + "\n\n".join(tables) + "\n").encode())

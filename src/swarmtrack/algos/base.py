@@ -41,6 +41,33 @@ def check_config(cfg: Any, checks: dict[str, bool]) -> None:
             raise ValueError(f"{name} has an impossible value: {getattr(cfg, name)!r}")
 
 
+@dataclass(frozen=True)
+class LearnerConfig:
+    """Settings every learner here has; the defaults are the paper's Table 4 where it gives them
+    (a learner's config may change a default, and says whose value it follows)."""
+
+    gamma: float = 0.99
+    """Discount (Table 4)."""
+    actor_lr: float = 1e-4
+    """Actor learning rate (Table 4)."""
+    critic_lr: float = 5e-4
+    """Critic (and mixer, or value network) learning rate (Table 4)."""
+    hidden_dim: int = 64
+    """GRU width of the actor, and width of the critic's layers."""
+    grad_clip: float = 10.0
+    """Gradient-norm clip of each optimiser (not in the paper; pymarl's default)."""
+    separate_actors: bool = False
+    """One actor per UAV instead of one shared actor (the agent id is an input either way)."""
+    per_step_gru: bool = False
+    """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
+    numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
+
+    def __post_init__(self) -> None:
+        check_config(self, {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0,
+                            "critic_lr": self.critic_lr > 0, "hidden_dim": self.hidden_dim >= 1,
+                            "grad_clip": self.grad_clip > 0})
+
+
 def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:
     """zero_grad, backward, clip the gradient norm, step; returns the norm before clipping."""
     parameters = list(parameters)

@@ -19,18 +19,16 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .base import EnvSpec, check_config, gradient_step
+from .base import EnvSpec, LearnerConfig, check_config, gradient_step
 from .soft import RecurrentLearner
 
 
 @dataclass(frozen=True)
-class MADDPGConfig:
+class MADDPGConfig(LearnerConfig):
     """MADDPG settings: EPyMARL's published MADDPG defaults (Papoudakis et al., 2021: learning rates 5e-4,
     soft target updates with tau 0.01, logits regularisation 1e-3, Gumbel temperature 1), with the
     paper's gamma 0.99 and the same networks and replay buffer as FMASAC."""
 
-    gamma: float = 0.99
-    """Discount (the paper's Table 4)."""
     actor_lr: float = 5e-4
     """Actor learning rate (EPyMARL)."""
     critic_lr: float = 5e-4
@@ -41,21 +39,11 @@ class MADDPGConfig:
     """Temperature of the Gumbel-softmax relaxation (EPyMARL)."""
     logits_reg: float = 1e-3
     """Weight of the mean squared logits in the actor loss (Lowe et al.'s implementation, EPyMARL)."""
-    hidden_dim: int = 64
-    """GRU width of the actor and width of the critic's hidden layers."""
-    grad_clip: float = 10.0
-    """Gradient-norm clip of each optimiser (pymarl's default)."""
-    separate_actors: bool = False
-    """One actor per UAV instead of one shared actor."""
-    per_step_gru: bool = False
-    """Unroll the actor with a per-step GRUCell loop (same numbers, slower)."""
 
     def __post_init__(self) -> None:
-        checks = {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0, "critic_lr": self.critic_lr > 0,
-                  "tau": 0 < self.tau <= 1, "gumbel_temperature": self.gumbel_temperature > 0,
-                  "logits_reg": self.logits_reg >= 0, "hidden_dim": self.hidden_dim >= 1,
-                  "grad_clip": self.grad_clip > 0}
-        check_config(self, checks)
+        super().__post_init__()
+        check_config(self, {"tau": 0 < self.tau <= 1, "gumbel_temperature": self.gumbel_temperature > 0,
+                            "logits_reg": self.logits_reg >= 0})
 
 
 class JointActionCritic(nn.Module):

@@ -21,18 +21,16 @@ from torch import nn
 from torch.nn import functional as F
 
 from ..nn import ActorSet
-from .base import EnvSpec, check_config, gradient_step
+from .base import EnvSpec, LearnerConfig, check_config, gradient_step
 from .soft import RecurrentLearner
 
 
 @dataclass(frozen=True)
-class MAPPOConfig:
+class MAPPOConfig(LearnerConfig):
     """MAPPO settings: the defaults of Yu et al.'s published implementation (on-policy repo config.py:
     learning rates 5e-4, 15 PPO epochs over 1 minibatch, clip 0.2, GAE lambda 0.95, entropy coefficient
     0.01, Huber value loss with delta 10, gradient clip 10, ValueNorm), with the paper's gamma 0.99."""
 
-    gamma: float = 0.99
-    """Discount (the paper's Table 4)."""
     gae_lambda: float = 0.95
     """GAE lambda."""
     actor_lr: float = 5e-4
@@ -49,22 +47,12 @@ class MAPPOConfig:
     """Huber loss threshold of the value loss (on normalised returns)."""
     value_norm_beta: float = 0.99999
     """Decay of the running return statistics (ValueNorm)."""
-    hidden_dim: int = 64
-    """GRU width of the actor and width of the value network."""
-    grad_clip: float = 10.0
-    """Gradient-norm clip of each optimiser."""
-    separate_actors: bool = False
-    """One actor per UAV instead of one shared actor."""
-    per_step_gru: bool = False
-    """Unroll the actor with a per-step GRUCell loop (same numbers, slower)."""
 
     def __post_init__(self) -> None:
-        checks = {"gamma": 0 <= self.gamma <= 1, "gae_lambda": 0 <= self.gae_lambda <= 1,
-                  "actor_lr": self.actor_lr > 0, "critic_lr": self.critic_lr > 0, "ppo_epochs": self.ppo_epochs >= 1,
-                  "clip": self.clip > 0, "entropy_coef": self.entropy_coef >= 0, "huber_delta": self.huber_delta > 0,
-                  "value_norm_beta": 0 < self.value_norm_beta < 1, "hidden_dim": self.hidden_dim >= 1,
-                  "grad_clip": self.grad_clip > 0}
-        check_config(self, checks)
+        super().__post_init__()
+        check_config(self, {"gae_lambda": 0 <= self.gae_lambda <= 1, "ppo_epochs": self.ppo_epochs >= 1,
+                            "clip": self.clip > 0, "entropy_coef": self.entropy_coef >= 0,
+                            "huber_delta": self.huber_delta > 0, "value_norm_beta": 0 < self.value_norm_beta < 1})
 
 
 def gae(reward: torch.Tensor, value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:

@@ -16,20 +16,14 @@ from typing import Any
 import torch
 
 from ..nn import ActorSet, agent_inputs
-from .base import EnvSpec, RecurrentPolicy, check_config
+from .base import EnvSpec, LearnerConfig, RecurrentPolicy, check_config
 
 
 @dataclass(frozen=True)
-class SoftConfig:
+class SoftConfig(LearnerConfig):
     """Settings every soft actor-critic learner here shares; defaults are the paper's Table 4 where it
     gives them."""
 
-    gamma: float = 0.99
-    """Discount (Table 4)."""
-    actor_lr: float = 1e-4
-    """Actor learning rate (Table 4)."""
-    critic_lr: float = 5e-4
-    """Critic (and mixer) learning rate (Table 4)."""
     alpha_lr: float = 3e-4
     """Temperature learning rate (not in the paper; the usual SAC value)."""
     initial_alpha: float = 0.2
@@ -41,24 +35,13 @@ class SoftConfig:
     only anneals alpha slowly; see target_entropy_fraction."""
     target_entropy_fraction: float | None = None
     """If set, H_target = this fraction of log(N_a) (the maximum entropy), overriding target_entropy."""
-    hidden_dim: int = 64
-    """GRU width of actor and critic."""
     target_update_interval: int = 200
     """Hard copy of the networks into their targets every this many EPISODES (Table 4)."""
-    grad_clip: float = 10.0
-    """Gradient-norm clip of each optimiser (not in the paper; pymarl's default)."""
-    separate_actors: bool = False
-    """One actor per UAV instead of one shared actor (the agent id is an input either way)."""
-    per_step_gru: bool = False
-    """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
-    numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
 
     def __post_init__(self) -> None:
-        checks = {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0, "critic_lr": self.critic_lr > 0,
-                  "alpha_lr": self.alpha_lr > 0, "initial_alpha": self.initial_alpha > 0,
-                  "hidden_dim": self.hidden_dim >= 1, "target_update_interval": self.target_update_interval >= 1,
-                  "grad_clip": self.grad_clip > 0}
-        check_config(self, checks)
+        super().__post_init__()
+        check_config(self, {"alpha_lr": self.alpha_lr > 0, "initial_alpha": self.initial_alpha > 0,
+                            "target_update_interval": self.target_update_interval >= 1})
 
 
 class RecurrentLearner:

@@ -176,6 +176,15 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from .experiments.reproduce import reproduce
+
+    out = args.out or str(Path("runs") / f"reproduce-{args.profile}")
+    return reproduce(args.profile, out, backend=args.backend, workers=args.workers, address=args.address,
+                     results=args.results, stage=args.stage, scenarios=args.scenarios, algos=args.algos,
+                     seeds=args.seeds, progress=not args.no_progress)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     from .algos import ALGOS
@@ -222,6 +231,25 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run one part and keep the other part of an existing --out file")
     p.add_argument("--out", default="results/bench.json")
     p.set_defaults(func=cmd_bench)
+
+    from .experiments.profiles import PROFILES
+
+    p = sub.add_parser("reproduce", help="the paper's experiments: train a grid, then table5.csv, figures, REPORT.md")
+    p.add_argument("--profile", required=True, choices=tuple(PROFILES),
+                   help="; ".join(f"{k}: {v.about}" for k, v in PROFILES.items()))
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: a process pool here (default); ray: Ray core tasks (pip install 'swarmtrack[ray]')")
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local instance)")
+    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: the CPU count)")
+    p.add_argument("--out", default=None, help="grid folder (default runs/reproduce-PROFILE)")
+    p.add_argument("--results", default=None, help="where table5.csv, figures and REPORT.md go (default OUT/results)")
+    p.add_argument("--stage", choices=("all", "train", "aggregate"), default="all",
+                   help="train the grid, aggregate what has finished, or both (default)")
+    p.add_argument("--scenarios", nargs="+", default=None, help="only these scenarios of the grid")
+    p.add_argument("--algos", nargs="+", default=None, help="only these learners of the grid")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds of the grid")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_reproduce)
     return parser
 
 

@@ -64,6 +64,14 @@ def evaluate(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides: dict[s
              episodes: int = 100, seed: int = EVAL_SEED, deterministic: bool = True,
              progress: bool = False) -> dict[str, Any]:
     """The eval.json record of shared/spec/interface.md for `episodes` fresh episodes."""
+    return evaluate_metrics(policy, cfg, scenario=scenario, overrides=overrides, policy_name=policy_name,
+                            episodes=episodes, seed=seed, deterministic=deterministic, progress=progress)[0]
+
+
+def evaluate_metrics(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides: dict[str, Any], policy_name: str,
+                     episodes: int = 100, seed: int = EVAL_SEED, deterministic: bool = True,
+                     progress: bool = False) -> tuple[dict[str, Any], EpisodeMetrics]:
+    """:func:`evaluate`'s record and the per-step metrics behind it (for distance figures)."""
     m = run_episodes(policy, cfg, episodes=episodes, seed=seed, progress=progress)
     return {
         "scenario": scenario,
@@ -83,4 +91,4 @@ def evaluate(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides: dict[s
             {"return": float(r), "uav_tracking_steps": [int(s) for s in steps], "tracked_targets": int(k)}
             for r, steps, k in zip(m.returns, m.uav_tracking_steps, m.tracked_targets, strict=True)
         ],
-    }
+    }, m

@@ -1,0 +1,119 @@
+"""Train and evaluate one grid entry in its own run folder: skip it if finished, resume it if interrupted.
+
+This is the unit of work both backends send to a worker: a plain function of picklable arguments that
+reads and writes only ``OUT/runs/<entry>/``. Everything it needs to resume is in that folder, so a
+grid killed at any moment continues where it stood on the next ``reproduce``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .profiles import GridEntry, Profile
+
+EVAL_EPISODES = 100  # held-out greedy episodes per finished run (the paper's generalisation test)
+TRACES_FILE = "eval_traces.npz"  # per-step distances of those episodes, for figures 8 and 9
+
+
+def run_dir(out: str | os.PathLike, entry: GridEntry) -> Path:
+    return Path(out) / "runs" / entry.name
+
+
+def entry_spec(entry: GridEntry, profile: Profile):
+    from ..train import RunSpec
+
+    settings = {**{f"train.{k}": v for k, v in profile.train.items()},
+                **{f"env.{k}": v for k, v in entry.env_overrides}}
+    return RunSpec.from_settings(entry.algo, entry.scenario, entry.seed, settings, profile.total_steps)
+
+
+def _without_provenance(text: str) -> dict[str, Any]:
+    record = yaml.safe_load(text)
+    record.pop("provenance", None)
+    return record
+
+
+def status(out: str | os.PathLike, entry: GridEntry, profile: Profile) -> str:
+    """'new', 'partial' (a checkpoint or config, not finished) or 'done' (trained and evaluated).
+
+    A folder holding a different run (another profile's budget, other settings) raises ValueError
+    rather than being mixed into this grid or overwritten."""
+    folder = run_dir(out, entry)
+    config = folder / "config.yaml"
+    if not config.exists():
+        return "new"
+    if _without_provenance(config.read_text()) != _without_provenance(entry_spec(entry, profile).to_yaml()):
+        raise ValueError(f"{folder} holds a run with other settings than profile {profile.name!r}; "
+                         f"move it away or use another --out")
+    return "done" if (folder / "eval.json").exists() else "partial"
+
+
+def steps_done(out: str | os.PathLike, entry: GridEntry) -> int:
+    """Environment steps of the newest metrics.csv row (0 before the first evaluation)."""
+    path = run_dir(out, entry) / "metrics.csv"
+    try:
+        lines = path.read_text().strip().splitlines()
+    except OSError:
+        return 0
+    if len(lines) < 2:
+        return 0
+    try:
+        return int(float(lines[-1].split(",")[0]))
+    except ValueError:
+        return 0
+
+
+def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> dict[str, Any]:
+    """Train (or resume) and evaluate one entry; returns a short summary. Runs in a worker process."""
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, str(threads))
+    import torch
+
+    torch.set_num_threads(threads)
+    from ..eval import EVAL_SEED
+    from ..train import Run
+
+    folder = run_dir(out, entry)
+    state = status(out, entry, profile)
+    start = time.perf_counter()
+    if state != "done":
+        run = Run.create(folder, entry_spec(entry, profile)) if state == "new" else Run.resume(folder)
+        if run.env_steps < run.spec.train.total_steps:
+            run.train(progress=False)
+        else:  # trained to the end, killed before the evaluation
+            run.logger.close()
+        evaluate_run(folder, seed=EVAL_SEED)
+    import json
+
+    result = json.loads((folder / "eval.json").read_text())
+    return {"name": entry.name, "status": state, "seconds": time.perf_counter() - start,
+            "success_rate": result["success_rate"], "mean_return": result["mean_return"]}
+
+
+def evaluate_run(folder: Path, seed: int, episodes: int = EVAL_EPISODES) -> dict[str, Any]:
+    """The held-out evaluation of a finished run: eval.json and the distance traces, both atomic."""
+    import io
+
+    import numpy as np
+
+    from ..eval.evaluate import evaluate_metrics
+    from ..io import atomic_write_bytes, atomic_write_json, provenance
+    from ..train import load_trained_policy
+
+    spec, policy = load_trained_policy(folder, deterministic=True, seed=0)
+    result, metrics = evaluate_metrics(policy, spec.env_config, scenario=spec.scenario,
+                                       overrides=spec.env_overrides, policy_name=str(folder),
+                                       episodes=episodes, seed=seed)
+    result["provenance"] = provenance()
+    buf = io.BytesIO()
+    np.savez_compressed(buf, nearest_target_distance=metrics.nearest_target_distance.astype(np.float32),
+                        nearest_uav_distance=metrics.nearest_uav_distance.astype(np.float32),
+                        uav_tracking_steps=metrics.uav_tracking_steps)
+    atomic_write_bytes(folder / TRACES_FILE, buf.getvalue())
+    atomic_write_json(folder / "eval.json", result)  # last: its presence marks the run done
+    return result

@@ -1,0 +1,119 @@
+"""``swarmtrack reproduce``: train the grid of a profile, then aggregate it into table5.csv, the figures
+and REPORT.md.
+
+The grid lives in ``OUT/runs/<scenario>_<algo>_seed<N>/`` (ordinary run folders, each with its
+eval.json); the aggregate goes to ``--results`` (default ``OUT/results``). A re-run skips finished runs
+and resumes interrupted ones; aggregation uses every finished run and labels each row with its seeds
+and steps, so a grid that is still running can be reported at any time.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from .backends import BACKENDS, run_local, run_ray
+from .grid import status, steps_done
+from .profiles import GridEntry, get_profile
+
+STAGES = ("all", "train", "aggregate")
+
+
+def select(entries: list[GridEntry], scenarios=None, algos=None, seeds=None) -> list[GridEntry]:
+    """The entries matching every filter given (None keeps all); a filter naming nothing in the
+    profile's grid is an error."""
+    for label, wanted, have in (("scenario", scenarios, {e.scenario for e in entries}),
+                                ("algo", algos, {e.algo for e in entries}), ("seed", seeds, {e.seed for e in entries})):
+        for value in wanted or ():
+            if value not in have:
+                raise ValueError(f"--{label}s: {value!r} is not in this profile's grid "
+                                 f"(it has {', '.join(map(str, sorted(have)))})")
+    keep = [e for e in entries
+            if (not scenarios or e.scenario in scenarios or e.scenario.removesuffix("-uniform") in scenarios)
+            and (not algos or e.algo in algos) and (seeds is None or e.seed in seeds)]
+    return keep
+
+
+def train_grid(entries: list[GridEntry], profile, out: str, backend: str, workers: int, address: str | None,
+               progress: bool = True) -> list[tuple[GridEntry, BaseException]]:
+    """Train and evaluate every unfinished entry; returns the failures."""
+    say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    states = {e: status(out, e, profile) for e in entries}  # raises before anything runs on a mismatch
+    todo = [e for e in entries if states[e] != "done"]
+    resumed = sum(states[e] == "partial" for e in todo)
+    say(f"reproduce {profile.name}: {len(entries)} runs, {len(entries) - len(todo)} finished, "
+        f"{resumed} to resume, {len(todo) - resumed} to start; backend {backend}, {workers} workers; runs in "
+        f"{Path(out) / 'runs'}")
+    failures: list[tuple[GridEntry, BaseException]] = []
+    if not todo:
+        return failures
+    total = profile.total_steps * len(todo)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, unit="step", unit_scale=True, desc=f"grid {profile.name}", dynamic_ncols=True,
+                   file=sys.stderr)
+    finished: list[str] = []
+    start = time.perf_counter()
+
+    def tick() -> None:
+        if bar is not None:
+            done = sum(min(steps_done(out, e), profile.total_steps) for e in todo)
+            bar.n = done
+            bar.set_postfix_str(f"runs {len(finished)}/{len(todo)}", refresh=False)
+            bar.refresh()
+
+    def on_done(entry: GridEntry, result: dict[str, Any] | None, error: BaseException | None) -> None:
+        elapsed = (time.perf_counter() - start) / 60
+        if error is not None:
+            failures.append((entry, error))
+            msg = f"FAILED {entry.name}: {type(error).__name__}: {error}"
+        else:
+            finished.append(entry.name)
+            msg = (f"done {entry.name}: success_rate {result['success_rate']:.3f}, mean_return "
+                   f"{result['mean_return']:.1f} ({len(finished)}/{len(todo)} after {elapsed:.1f} min)")
+        (bar.write if bar is not None else say)(msg)
+
+    try:
+        if backend == "local":
+            run_local(todo, profile, out, workers, on_done, tick)
+        else:
+            run_ray(todo, profile, out, workers, on_done, tick, address=address)
+    finally:
+        if bar is not None:
+            bar.close()
+    return failures
+
+
+def reproduce(profile_name: str, out: str, backend: str = "local", workers: int | None = None,
+              address: str | None = None, results: str | None = None, stage: str = "all",
+              scenarios=None, algos=None, seeds=None, progress: bool = True) -> int:
+    import os
+
+    profile = get_profile(profile_name)
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
+    if stage not in STAGES:
+        raise ValueError(f"unknown stage {stage!r}; known: {', '.join(STAGES)}")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be a positive integer, got {workers}")
+    if address and backend != "ray":
+        raise ValueError("--address applies to the ray backend")
+    entries = select(profile.entries(), scenarios, algos, seeds)
+    workers = workers or max(1, min(os.cpu_count() or 1, len(entries)))
+    failures = []
+    if stage in ("all", "train"):
+        failures = train_grid(entries, profile, out, backend, workers, address, progress)
+        for entry, error in failures:
+            print(f"swarmtrack: run {entry.name} failed:", file=sys.stderr)
+            traceback.print_exception(error, file=sys.stderr)
+    if stage in ("all", "aggregate"):
+        from .aggregate import aggregate
+
+        written = aggregate(profile, out, results or str(Path(out) / "results"))
+        print(f"wrote {', '.join(str(p) for p in written)}")
+    return 1 if failures else 0

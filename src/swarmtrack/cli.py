@@ -72,14 +72,17 @@ def _policy(args):
 
 
 def cmd_evaluate(args) -> int:
-    from .eval import EVAL_SEED, evaluate
+    from .eval import EVAL_SEED
+    from .eval.evaluate import evaluate_metrics
     from .io import atomic_write_json, provenance
 
+    if args.violins and Path(args.violins).suffix.lower() != ".png":
+        raise UsageError(f"--violins must end in .png, got {args.violins!r}")
     policy, cfg, scenario, overrides, name = _policy(args)
     seed = EVAL_SEED if args.seed is None else args.seed
-    result = evaluate(policy, cfg, scenario=scenario, overrides=overrides, policy_name=name,
-                      episodes=args.episodes, seed=seed, deterministic=not args.stochastic,
-                      progress=sys.stderr.isatty())
+    result, metrics = evaluate_metrics(policy, cfg, scenario=scenario, overrides=overrides, policy_name=name,
+                                       episodes=args.episodes, seed=seed, deterministic=not args.stochastic,
+                                       progress=sys.stderr.isatty())
     result["provenance"] = provenance()
     default = Path(args.run_dir) / "eval.json" if args.run_dir else Path("eval.json")
     out = Path(args.out) if args.out else default
@@ -89,6 +92,11 @@ def cmd_evaluate(args) -> int:
           f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
           f"± {result['return_std']:.1f}")
     print(f"wrote {out}")
+    if args.violins:
+        from .eval.figures import plot_test_episodes
+
+        plot_test_episodes(metrics.traces(), cfg, args.violins, f"Figure 9: {name} on {scenario}, seed {seed}")
+        print(f"wrote {args.violins}")
     return 0
 
 
@@ -181,8 +189,8 @@ def cmd_reproduce(args) -> int:
 
     out = args.out or str(Path("runs") / f"reproduce-{args.profile}")
     return reproduce(args.profile, out, backend=args.backend, workers=args.workers, address=args.address,
-                     results=args.results, stage=args.stage, scenarios=args.scenarios, algos=args.algos,
-                     seeds=args.seeds, progress=not args.no_progress)
+                     results=args.results, pretrained=args.pretrained, stage=args.stage, scenarios=args.scenarios,
+                     algos=args.algos, seeds=args.seeds, progress=not args.no_progress)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -208,7 +216,9 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_args(p)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
-    p.add_argument("--out", default=None, help="eval.json path (default ./eval.json)")
+    p.add_argument("--out", default=None, help="eval.json path (default RUN_DIR/eval.json, or ./eval.json)")
+    p.add_argument("--violins", default=None, metavar="FILE.png",
+                   help="also draw the paper's figure 9 (distance violins, success per UAV) of these episodes")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("render", help="one episode as a trajectory picture (.png) or animation (.gif)")
@@ -243,6 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: the CPU count)")
     p.add_argument("--out", default=None, help="grid folder (default runs/reproduce-PROFILE)")
     p.add_argument("--results", default=None, help="where table5.csv, figures and REPORT.md go (default OUT/results)")
+    p.add_argument("--pretrained", default=None,
+                   help="where the median seed's policy of each FMASAC and MAPPO row goes (default OUT/pretrained)")
     p.add_argument("--stage", choices=("all", "train", "aggregate"), default="all",
                    help="train the grid, aggregate what has finished, or both (default)")
     p.add_argument("--scenarios", nargs="+", default=None, help="only these scenarios of the grid")

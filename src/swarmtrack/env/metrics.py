@@ -104,6 +104,12 @@ class EpisodeMetrics:
             success_steps=cfg.success_steps,
         )
 
+    def traces(self) -> dict[str, np.ndarray]:
+        """The per-step distances and tracking steps behind figures 8 and 9 (float32 distances)."""
+        return {"nearest_target_distance": self.nearest_target_distance.astype(np.float32),
+                "nearest_uav_distance": self.nearest_uav_distance.astype(np.float32),
+                "uav_tracking_steps": self.uav_tracking_steps}
+
     @property
     def success(self) -> np.ndarray:
         return self.uav_tracking_steps > self.success_steps

@@ -52,8 +52,7 @@ def run_ray(entries: list[GridEntry], profile: Profile, out: str, workers: int, 
     if started_here:
         # A local instance gets `workers` CPUs; with --address the cluster decides.
         kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": workers}
-        ray.init(**kwargs, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+        ray.init(**kwargs, include_dashboard=False, log_to_driver=False)  # Ray gives a 1-CPU task 1 OMP thread
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(execute)
         out_abs = os.path.abspath(out)  # workers see the same path: on a cluster it must be shared storage

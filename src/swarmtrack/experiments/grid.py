@@ -88,11 +88,29 @@ def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> d
         else:  # trained to the end, killed before the evaluation
             run.logger.close()
         evaluate_run(folder, seed=EVAL_SEED)
+    prune(folder)
     import json
 
     result = json.loads((folder / "eval.json").read_text())
     return {"name": entry.name, "status": state, "seconds": time.perf_counter() - start,
             "success_rate": result["success_rate"], "mean_return": result["mean_return"]}
+
+
+def prune(folder: Path) -> None:
+    """A finished, evaluated run keeps its final checkpoint's state.pt and drops the rest: older
+    checkpoints and replay buffers (250 MB each on 3v3) are needed only to resume, which a finished
+    run never does."""
+    import shutil
+
+    from ..train.checkpoint import BUFFER_FILE, latest_checkpoint
+
+    final = latest_checkpoint(folder)
+    if final is None or not (folder / "eval.json").exists():
+        return
+    for ckpt in (folder / "checkpoints").glob("step_*"):
+        if ckpt != final:
+            shutil.rmtree(ckpt, ignore_errors=True)
+    (final / BUFFER_FILE).unlink(missing_ok=True)
 
 
 def evaluate_run(folder: Path, seed: int, episodes: int = EVAL_EPISODES) -> dict[str, Any]:
@@ -111,9 +129,7 @@ def evaluate_run(folder: Path, seed: int, episodes: int = EVAL_EPISODES) -> dict
                                        episodes=episodes, seed=seed)
     result["provenance"] = provenance()
     buf = io.BytesIO()
-    np.savez_compressed(buf, nearest_target_distance=metrics.nearest_target_distance.astype(np.float32),
-                        nearest_uav_distance=metrics.nearest_uav_distance.astype(np.float32),
-                        uav_tracking_steps=metrics.uav_tracking_steps)
+    np.savez_compressed(buf, **metrics.traces())
     atomic_write_bytes(folder / TRACES_FILE, buf.getvalue())
     atomic_write_json(folder / "eval.json", result)  # last: its presence marks the run done
     return result

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .backends import BACKENDS, run_local, run_ray
-from .grid import status, steps_done
+from .grid import prune, run_dir, status, steps_done
 from .profiles import GridEntry, get_profile
 
 STAGES = ("all", "train", "aggregate")
@@ -43,6 +43,9 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
     say = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     states = {e: status(out, e, profile) for e in entries}  # raises before anything runs on a mismatch
     todo = [e for e in entries if states[e] != "done"]
+    for e in entries:
+        if states[e] == "done":
+            prune(run_dir(out, e))  # runs finished by an older version kept their buffers
     resumed = sum(states[e] == "partial" for e in todo)
     say(f"reproduce {profile.name}: {len(entries)} runs, {len(entries) - len(todo)} finished, "
         f"{resumed} to resume, {len(todo) - resumed} to start; backend {backend}, {workers} workers; runs in "
@@ -90,7 +93,8 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
 
 
 def reproduce(profile_name: str, out: str, backend: str = "local", workers: int | None = None,
-              address: str | None = None, results: str | None = None, stage: str = "all",
+              address: str | None = None, results: str | None = None, pretrained: str | None = None,
+              stage: str = "all",
               scenarios=None, algos=None, seeds=None, progress: bool = True) -> int:
     import os
 
@@ -114,6 +118,7 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
     if stage in ("all", "aggregate"):
         from .aggregate import aggregate
 
-        written = aggregate(profile, out, results or str(Path(out) / "results"))
+        written = aggregate(profile, out, results or str(Path(out) / "results"),
+                            pretrained or str(Path(out) / "pretrained"))
         print(f"wrote {', '.join(str(p) for p in written)}")
     return 1 if failures else 0

@@ -1,0 +1,197 @@
+"""Aggregate a grid's finished runs: table5.csv, the reference policies, the figures and REPORT.md.
+
+Every number written here is read from files the runs wrote (eval.json, metrics.csv, eval_traces.npz,
+config.yaml) or measured here (the greedy and oracle references and the reachability bound, on the
+same held-out episodes as the runs); the paper's numbers are quoted from its Table 5 as such.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ..eval.figures import read_metrics
+from ..io import atomic_write_bytes
+from .grid import TRACES_FILE, run_dir
+from .profiles import ABLATIONS, LEARNERS, SPAWN_FRACTIONS, SPAWN_SCENARIO, GridEntry, Profile
+from .stats import bootstrap_ci, iqm
+
+# Yue et al., Drones 2023, 7(3):150, Table 5: (mean reward, reward std, avg tracked targets, success rate).
+PAPER_TABLE5: dict[str, dict[str, tuple[float, float, float, float]]] = {
+    "3v3": {"fmasac": (172.63, 1.11, 3, 1.0), "masac": (144.54, 18.84, 2.44, 0.8125),
+            "mappo": (160.5, 1.26, 2.96, 0.9875), "maddpg": (154.28, 8.07, 1.05, 0.35)},
+    "5v5": {"fmasac": (315.23, 1.32, 4.88, 0.975), "masac": (289.72, 16.95, 4.19, 0.8375),
+            "mappo": (308.88, 1.45, 4.81, 0.9625), "maddpg": (124.36, 9.87, 1.56, 0.3125)},
+    "10v10": {"fmasac": (611.97, 1.64, 9.5, 0.95), "masac": (457.42, 23.63, 7.38, 0.7375),
+              "mappo": (543.83, 1.58, 8.63, 0.8625), "maddpg": (277.19, 13.42, 4.13, 0.4125)},
+}
+TABLE5_COLUMNS = ("scenario", "algo", "seeds", "env_steps", "mean_return", "return_std", "tracked_targets",
+                  "success_rate", "success_ci95_low", "success_ci95_high", "reachability_bound",
+                  # beyond the spec's columns: robust and interval statistics, and what made the row
+                  "success_iqm", "mean_return_iqm", "return_ci95_low", "return_ci95_high", "seed_list",
+                  "profile", "profile_steps", "train_minutes_per_run", "commit")
+REFERENCE_POLICIES = ("random", "greedy", "oracle")
+
+
+@dataclass
+class RunResult:
+    entry: GridEntry
+    folder: Path
+    eval: dict[str, Any]
+    metrics: dict[str, np.ndarray]
+    commit: str
+
+    @property
+    def env_steps(self) -> int:
+        return int(self.metrics["env_steps"][-1])
+
+    @property
+    def train_minutes(self) -> float:
+        return float(self.metrics["wall_time"][-1]) / 60
+
+
+def collect(profile: Profile, out: str) -> list[RunResult]:
+    """The grid's finished runs (those with an eval.json), in grid order."""
+    found = []
+    for entry in profile.entries():
+        folder = run_dir(out, entry)
+        if not (folder / "eval.json").exists():
+            continue
+        config = yaml.safe_load((folder / "config.yaml").read_text())
+        found.append(RunResult(entry, folder, json.loads((folder / "eval.json").read_text()), read_metrics(folder),
+                               str((config.get("provenance") or {}).get("commit"))))
+    return found
+
+
+def table_runs(runs: list[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
+    """Runs of the paper's grid (no spawn-fraction variants) by (scenario, algo), in grid order."""
+    rows: dict[tuple[str, str], list[RunResult]] = {}
+    for r in runs:
+        if not r.entry.env_overrides and not r.entry.scenario.endswith("-uniform"):
+            rows.setdefault((r.entry.scenario, r.entry.algo), []).append(r)
+    return rows
+
+
+def _fmt(x: float, digits: int = 4) -> str:
+    return "" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def table5_rows(runs: list[RunResult], profile: Profile) -> list[dict[str, str]]:
+    rows = []
+    for (scenario, algo), group in table_runs(runs).items():
+        success = np.array([r.eval["success_rate"] for r in group])
+        returns = np.array([r.eval["mean_return"] for r in group])
+        s_low, s_high = bootstrap_ci(success)
+        r_low, r_high = bootstrap_ci(returns)
+        rows.append({
+            "scenario": scenario, "algo": algo, "seeds": str(len(group)),
+            "env_steps": str(min(r.env_steps for r in group)),
+            "mean_return": _fmt(returns.mean(), 2),
+            "return_std": _fmt(returns.std(ddof=1) if len(group) > 1 else np.nan, 2),
+            "tracked_targets": _fmt(np.mean([r.eval["tracked_targets"] for r in group]), 3),
+            "success_rate": _fmt(success.mean()), "success_ci95_low": _fmt(s_low), "success_ci95_high": _fmt(s_high),
+            "reachability_bound": _fmt(np.mean([r.eval["reachability_bound"] for r in group])),
+            "success_iqm": _fmt(iqm(success)), "mean_return_iqm": _fmt(iqm(returns), 2),
+            "return_ci95_low": _fmt(r_low, 2), "return_ci95_high": _fmt(r_high, 2),
+            "seed_list": " ".join(str(r.entry.seed) for r in group), "profile": profile.name,
+            "profile_steps": str(profile.total_steps),
+            "train_minutes_per_run": _fmt(np.mean([r.train_minutes for r in group]), 1),
+            "commit": " ".join(sorted({r.commit[:12] for r in group})),
+        })
+    return rows
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]], columns) -> Path:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def reference_rows(scenarios, episodes: int = 100) -> list[dict[str, Any]]:
+    """random, greedy and oracle on each scenario's held-out episodes, and the reachability bound.
+
+    The spawn-fraction variants of the figure are included for 3v3."""
+    from ..env.config import make_config
+    from ..eval import EVAL_SEED, run_episodes
+    from ..policies import make_policy
+
+    variants = [(s, {}) for s in scenarios]
+    if SPAWN_SCENARIO in scenarios:
+        variants += [(SPAWN_SCENARIO, {"spawn_fraction": f}) for f in SPAWN_FRACTIONS if f != 0.25]
+    rows = []
+    for scenario, overrides in variants:
+        cfg = make_config(scenario, **overrides)
+        for name in REFERENCE_POLICIES:
+            m = run_episodes(make_policy(name, cfg, seed=0), cfg, episodes=episodes, seed=EVAL_SEED)
+            rows.append({"scenario": scenario, "spawn_fraction": cfg.spawn_fraction, "policy": name,
+                         "episodes": episodes, "mean_return": round(float(m.returns.mean()), 2),
+                         "success_rate": round(m.success_rate, 4),
+                         "tracked_targets": round(float(m.tracked_targets.mean()), 3),
+                         "reachability_bound": round(m.reachability_bound, 4)})
+    return rows
+
+
+def spawn_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
+    """FMASAC trained (and evaluated) at each spawn fraction on 3v3, one row per run."""
+    rows = []
+    for r in runs:
+        if r.entry.algo != "fmasac" or not r.entry.scenario.startswith(SPAWN_SCENARIO):
+            continue
+        if r.entry.scenario not in (SPAWN_SCENARIO, f"{SPAWN_SCENARIO}-uniform"):
+            continue
+        fraction = dict(r.entry.env_overrides).get("spawn_fraction",
+                                                   1.0 if r.entry.scenario.endswith("-uniform") else 0.25)
+        rows.append({"spawn_fraction": fraction, "seed": r.entry.seed, "env_steps": r.env_steps,
+                     "success_rate": r.eval["success_rate"], "tracked_targets": r.eval["tracked_targets"],
+                     "mean_return": round(r.eval["mean_return"], 2),
+                     "reachability_bound": r.eval["reachability_bound"], "run": r.entry.name})
+    return sorted(rows, key=lambda row: (row["spawn_fraction"], row["seed"]))
+
+
+def representative(group: list[RunResult]) -> RunResult:
+    """The seed whose held-out success is the median of its row (the lower one for an even count):
+    the run whose policy stands for the row in figures 8 and 9 and in pretrained/."""
+    ordered = sorted(group, key=lambda r: (r.eval["success_rate"], r.eval["mean_return"]))
+    return ordered[(len(ordered) - 1) // 2]
+
+
+def load_traces(run: RunResult) -> dict[str, np.ndarray]:
+    with np.load(run.folder / TRACES_FILE, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def aggregate(profile: Profile, out: str, results: str, pretrained: str | None = None) -> list[Path]:
+    """Write everything under ``results`` (and the exported policies under ``pretrained``, if given);
+    returns the paths written."""
+    from . import figures, report
+    from .pretrained import export_all
+
+    results_dir = Path(results)
+    runs = collect(profile, out)
+    if not runs:
+        raise ValueError(f"no finished runs of profile {profile.name!r} in {Path(out) / 'runs'} yet")
+    written = [write_csv(results_dir / "table5.csv", table5_rows(runs, profile), TABLE5_COLUMNS)]
+    scenarios = list(dict.fromkeys(r.entry.scenario for r in runs if not r.entry.scenario.endswith("-uniform")))
+    references = reference_rows(scenarios)
+    written.append(write_csv(results_dir / "reference_policies.csv", references, references[0].keys()))
+    spawn = spawn_rows(runs)
+    if spawn:
+        written.append(write_csv(results_dir / "spawn_fraction.csv", spawn, spawn[0].keys()))
+    grouped = table_runs(runs)
+    written += figures.grid_figures(grouped, references, spawn, results_dir)
+    if pretrained:
+        written += export_all(grouped, Path(pretrained))
+    written.append(report.write_report(profile, out, runs, grouped, references, spawn, results_dir, written))
+    return written
+
+
+__all__ = ["ABLATIONS", "LEARNERS", "PAPER_TABLE5", "TABLE5_COLUMNS", "aggregate", "collect", "representative"]

@@ -1,0 +1,90 @@
+"""pretrained/: the policy of a finished run as a small folder that ``swarmtrack evaluate`` loads.
+
+An exported folder is a run folder cut to what acting needs: config.yaml, the final checkpoint's
+state.pt (networks and optimiser state, about 1 MB for 3v3; no replay buffer), metrics.csv and the
+eval.json behind its table row. Each export is checked on 100 new held-out episodes (another
+evaluation seed than the table's), and pretrained/README.md lists both figures.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+from ..io import atomic_write_bytes
+
+CHECK_SEED = 777  # new episodes for the check; the table's are evaluation seed 12345
+PRETRAINED_ALGOS = ("fmasac", "mappo")  # the paper's learner, and the strongest baseline here
+
+
+def export_policy(run_folder: Path, dest: Path) -> Path:
+    """Copy what acting needs from a finished run into ``dest`` (replacing it whole, atomically)."""
+    from ..train.checkpoint import STATE_FILE, latest_checkpoint
+
+    ckpt = latest_checkpoint(run_folder)
+    if ckpt is None or not (run_folder / "eval.json").exists():
+        raise ValueError(f"{run_folder} is not a finished, evaluated run")
+    dest = Path(dest)
+    tmp = dest.parent / f".{dest.name}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    (tmp / "checkpoints" / ckpt.name).mkdir(parents=True)
+    for name in ("config.yaml", "metrics.csv", "eval.json"):
+        shutil.copy2(run_folder / name, tmp / name)
+    shutil.copy2(ckpt / STATE_FILE, tmp / "checkpoints" / ckpt.name / STATE_FILE)
+    (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
+    old = dest.parent / f".{dest.name}.old"
+    shutil.rmtree(old, ignore_errors=True)
+    if dest.exists():
+        os.replace(dest, old)
+    os.replace(tmp, dest)
+    shutil.rmtree(old, ignore_errors=True)
+    return dest
+
+
+def check_policy(folder: Path, episodes: int = 100, seed: int = CHECK_SEED) -> dict[str, Any]:
+    """The exported policy on new episodes, beside the table's evaluation of the same policy."""
+    from ..eval.evaluate import evaluate
+    from ..train import load_trained_policy
+
+    spec, policy = load_trained_policy(folder, deterministic=True)
+    fresh = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,
+                     policy_name=str(folder), episodes=episodes, seed=seed)
+    table = json.loads((folder / "eval.json").read_text())
+    return {"policy": folder.name, "scenario": spec.scenario, "algo": spec.algo, "seed": spec.seed,
+            "table_success": table["success_rate"], "table_episodes": table["episodes"],
+            "new_success": fresh["success_rate"], "new_episodes": episodes, "new_seed": seed,
+            "table_tracked": table["tracked_targets"], "new_tracked": fresh["tracked_targets"],
+            "table_return": table["mean_return"], "new_return": fresh["mean_return"]}
+
+
+def export_all(grouped, dest_root: Path) -> list[Path]:
+    """The median seed of every (scenario, algo in PRETRAINED_ALGOS) row, and pretrained/README.md."""
+    from .aggregate import representative
+
+    dest_root = Path(dest_root)
+    checks, written = [], []
+    for (scenario, algo), group in grouped.items():
+        if algo not in PRETRAINED_ALGOS:
+            continue
+        run = representative(group)
+        folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}")
+        checks.append({**check_policy(folder), "seeds_in_row": len(group), "env_steps": run.env_steps})
+        written.append(folder)
+    if checks:
+        lines = ["# Pretrained policies", "",
+                 "Each folder is the final policy of the median seed of its row of `results/table5.csv`, made by "
+                 "`swarmtrack reproduce ... --stage aggregate`. Evaluate one with "
+                 "`swarmtrack evaluate pretrained/fmasac_3v3 --out eval.json --violins figure9.png` "
+                 "(greedy, 100 held-out episodes, evaluation seed 12345 unless `--seed`).", "",
+                 "| policy | scenario | training seed | env steps | success, table's episodes (seed 12345) "
+                 f"| success, new episodes (seed {CHECK_SEED}) | tracked targets (table / new) "
+                 "| mean return (table / new) |", "|---|---|---|---|---|---|---|---|"]
+        lines += [f"| `{c['policy']}` | {c['scenario']} | {c['seed']} | {c['env_steps']:,} | {c['table_success']:.3f} "
+                  f"| {c['new_success']:.3f} | {c['table_tracked']:.2f} / {c['new_tracked']:.2f} "
+                  f"| {c['table_return']:.1f} / {c['new_return']:.1f} |" for c in checks]
+        written.append(atomic_write_bytes(dest_root / "README.md", ("\n".join(lines) + "\n").encode()))
+        written.append(atomic_write_bytes(dest_root / "checks.json", (json.dumps(checks, indent=1) + "\n").encode()))
+    return written

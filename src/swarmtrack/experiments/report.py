@@ -1,0 +1,145 @@
+"""REPORT.md: our Table 5 beside the paper's, the references, the figures and how they were made.
+
+Generated from the aggregated files only; rerunning ``swarmtrack reproduce --stage aggregate``
+rewrites it from whatever runs have finished.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..io import atomic_write_bytes, provenance
+from .profiles import ABLATIONS, LEARNERS, Profile
+
+WHY = """\
+Why we fall short, as far as we know (the diagnosis, with the runs behind it, is in the README's
+"Learning" section): the learners first learn to avoid the collision and boundary penalties and only
+late in the budget start to hold targets, and the curves are still rising at the end of the budget.
+For FMASAC the actor lags its critic: at the end of training it is far (in KL) from the softmax
+policy its critic implies (`scripts/actor_gap.py`). The paper does not say how many gradient steps it
+made per collected episode; we make 0.5 (on 64 replayed episodes each), a choice for CPU time, and
+4x as many did not close the gap at equal updates (`results/fmasac_3v3_update_budget.md`). The
+paper's code is not public and its environment was built on MPE, so its reward scale need not match
+ours: compare success rates and tracked targets, not returns. The oracle policy and the reachability
+bound (below) show how much of each scenario can be won at all."""
+
+
+def _pct(x: float) -> str:
+    return "" if x is None or not np.isfinite(x) else f"{100 * x:.1f}%"
+
+
+def _num(text: str) -> float:
+    return float(text) if text not in ("", None) else float("nan")
+
+
+def _table5(rows: list[dict[str, str]]) -> str:
+    from .aggregate import PAPER_TABLE5
+
+    lines = ["| scenario | learner | seeds | env steps | success rate [95% CI] | IQM | paper | gap (points) "
+             "| tracked targets | paper | mean return ± std over seeds | paper | bound |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        paper = PAPER_TABLE5.get(r["scenario"], {}).get(r["algo"])
+        success = _num(r["success_rate"])
+        ci = (f" [{_pct(_num(r['success_ci95_low']))}, {_pct(_num(r['success_ci95_high']))}]"
+              if r["success_ci95_low"] else " (1 seed: no interval)")
+        std = f" ± {r['return_std']}" if r["return_std"] else ""
+        gap = f"{100 * (paper[3] - success):+.1f}" if paper else ""
+        lines.append(
+            f"| {r['scenario']} | {r['algo']} | {r['seeds']} ({r['seed_list']}) | {int(r['env_steps']):,} "
+            f"| {_pct(success)}{ci} | {_pct(_num(r['success_iqm']))} | {_pct(paper[3]) if paper else '-'} | {gap} "
+            f"| {r['tracked_targets']} | {paper[2] if paper else '-'} | {r['mean_return']}{std} "
+            f"| {f'{paper[0]} ± {paper[1]}' if paper else '-'} | {_pct(_num(r['reachability_bound']))} |")
+    return "\n".join(lines)
+
+
+def _references(references: list[dict[str, Any]]) -> str:
+    lines = ["| scenario | spawn_fraction | policy | success rate | tracked targets | mean return | bound |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['scenario']} | {r['spawn_fraction']} | {r['policy']} | {_pct(r['success_rate'])} "
+              f"| {r['tracked_targets']} | {r['mean_return']} | {_pct(r['reachability_bound'])} |" for r in references]
+    return "\n".join(lines)
+
+
+def _spawn(spawn: list[dict[str, Any]]) -> str:
+    lines = ["| spawn_fraction | seed | env steps | success rate | tracked targets | mean return | bound |",
+             "|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['spawn_fraction']} | {r['seed']} | {r['env_steps']:,} | {_pct(r['success_rate'])} "
+              f"| {r['tracked_targets']:.2f} | {r['mean_return']} | {_pct(r['reachability_bound'])} |" for r in spawn]
+    return "\n".join(lines)
+
+
+def write_report(profile: Profile, out: str, runs, grouped, references, spawn, results: Path,
+                 written: list[Path]) -> Path:
+    import csv
+
+    with open(results / "table5.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    expected = profile.entries()
+    machines = sorted({f"{r.eval.get('provenance', {}).get('machine', {}).get('cpu')} "
+                       f"({r.eval.get('provenance', {}).get('machine', {}).get('cores')} cores)" for r in runs})
+    commits = sorted({r.commit for r in runs})
+    total_minutes = sum(r.train_minutes for r in runs)
+    missing = [e.name for e in expected if e.name not in {r.entry.name for r in runs}]
+    rel = lambda p: os.path.relpath(p, results)  # noqa: E731
+    figures = [p for p in written if p.suffix == ".png"]
+    here = provenance()
+    parts = [
+        f"# Reproducing Yue et al. (Drones 2023), section 6: profile `{profile.name}`",
+        "",
+        f"Profile `{profile.name}`: {profile.about}. **{len(runs)} of the grid's {len(expected)} runs have "
+        f"finished**; every row below says how many seeds and steps are behind it. "
+        + (f"Not finished yet: {', '.join(missing)}." if missing else "The grid is complete."),
+        "",
+        "## How this was made",
+        "",
+        "```",
+        f"swarmtrack reproduce --profile {profile.name} --out {out}            # train the grid (resumable)",
+        f"swarmtrack reproduce --profile {profile.name} --out {out} --stage aggregate --results {results}",
+        "```",
+        "",
+        f"- Runs: `{out}/runs/<scenario>_<learner>_seed<N>/` (config.yaml, metrics.csv, checkpoints, eval.json).",
+        f"- Machine of the runs: {'; '.join(machines)}; one torch thread per run.",
+        f"- Commit of the runs: {', '.join(c[:12] for c in commits)}; aggregated at commit "
+        f"{str(here['commit'])[:12]} (swarmtrack {here['swarmtrack']}).",
+        f"- Training wall time: {total_minutes / 60:.1f} h in all over {len(runs)} runs (per row: "
+        "`train_minutes_per_run` in table5.csv), the runs two at a time on 2 cores.",
+        "- Evaluation: each finished run's greedy policy on 100 held-out episodes (evaluation seed 12345, the "
+        "same episodes for every run of a scenario, none of them seen in training), SER weight 0.",
+        "- Statistics over seeds: mean, percentile-bootstrap 95% interval (10,000 resamples), interquartile "
+        "mean (IQM); return std is the sample std of the per-seed mean returns (the paper's most plausible "
+        "reading).",
+        "",
+        "## Table 5: ours beside the paper's",
+        "",
+        _table5(rows),
+        "",
+        "Gap = paper minus ours, in percentage points of success rate. Machine-readable: `table5.csv`.",
+        "",
+        WHY,
+        "",
+        "## Policies that need no training, on the same held-out episodes",
+        "",
+        _references(references),
+        "",
+    ]
+    if spawn:
+        parts += ["## Success against where episodes start (3v3)", "",
+                  "FMASAC trained and evaluated at each spawn fraction (0.25 is the preset's own run, 1.0 is "
+                  "`3v3-uniform`):", "", _spawn(spawn), ""]
+    parts += ["## Figures", ""]
+    parts += [f"![{p.stem}]({rel(p)})\n" for p in figures]
+    parts += ["", "## Pretrained policies", "",
+              "The exported folder `<learner>_<scenario>/` (beside the grid's `runs/`, or where `--pretrained` "
+              "says) holds the final policy of the median seed of each FMASAC and MAPPO row, checked on 100 new "
+              "episodes in its README. `swarmtrack evaluate pretrained/fmasac_3v3 --out eval.json --violins "
+              "figure9.png` redraws figure 9 from it.", ""]
+    text = "\n".join(parts)
+    return atomic_write_bytes(results / "REPORT.md", text.encode())
+
+
+__all__ = ["ABLATIONS", "LEARNERS", "write_report"]

@@ -190,7 +190,8 @@ def cmd_reproduce(args) -> int:
     out = args.out or str(Path("runs") / f"reproduce-{args.profile}")
     return reproduce(args.profile, out, backend=args.backend, workers=args.workers, address=args.address,
                      results=args.results, pretrained=args.pretrained, stage=args.stage, scenarios=args.scenarios,
-                     algos=args.algos, seeds=args.seeds, progress=not args.no_progress)
+                     algos=args.algos, seeds=args.seeds, progress=not args.no_progress,
+                     command=" ".join(["swarmtrack", *args.argv]))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -267,7 +268,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     try:
+        argv = sys.argv[1:] if argv is None else list(argv)
         args = build_parser().parse_args(argv)
+        args.argv = argv
         return args.func(args)
     except (ValueError, OSError) as exc:  # bad input or an unwritable path: one line, exit 2
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__

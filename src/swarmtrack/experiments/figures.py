@@ -27,7 +27,8 @@ def curve(group, key: str):
 def _draw(ax, group, key: str, label: str, color: str) -> None:
     steps, mean, low, high = curve(group, key)
     x = steps / 1e6
-    ax.plot(x, mean, color=color, lw=1.5, label=f"{label} ({len(group)} seed{'s' * (len(group) > 1)})")
+    ax.plot(x, mean, color=color, lw=1.5, label=f"{label} ({len(group)} seed{'s' * (len(group) > 1)})",
+            marker="o" if len(x) < 4 else None, ms=3)  # a marker, so a curve of one point still shows
     if len(group) > 1:
         ax.fill_between(x, low, high, color=color, alpha=0.2, lw=0)
 
@@ -106,7 +107,7 @@ def by_scenario(grouped, references: list[dict[str, Any]], path: Path) -> Path |
             ci = np.array([bootstrap_ci(v) for v in values])
             err = np.abs(np.nan_to_num(ci.T - mean, nan=0.0))
             ax.errorbar(x, mean, yerr=err, marker="o", capsize=3, color=f"C{i}", label=algo, lw=1)
-    for name, style in (("oracle", "k--"), ("greedy", "k:")):
+    for name, style in (("oracle", "kx--"), ("greedy", "k+:")):
         rows = {r["scenario"]: r for r in references if r["policy"] == name and r["spawn_fraction"] == 0.25}
         have = [s for s in scenarios if s in rows]
         for ax, key in zip(axes[0], ("tracked_targets", "success_rate"), strict=True):

@@ -57,20 +57,37 @@ def _table5(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+def _history(out: str) -> list[str]:
+    """The invocations recorded in OUT/history.jsonl (older grids may predate the record)."""
+    import json
+
+    from .reproduce import HISTORY_FILE
+
+    path = Path(out) / HISTORY_FILE
+    if not path.exists():
+        return []
+    calls = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return ["- Invocations on this grid (from `history.jsonl`):", *(
+        f"  - {c['time']}: `{c.get('command') or 'reproduce() from Python'}` (commit {str(c['commit'])[:12]})"
+        for c in calls)]
+
+
+def _markdown(header: list[str], rows: list[list[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
+
+
 def _references(references: list[dict[str, Any]]) -> str:
-    lines = ["| scenario | spawn_fraction | policy | success rate | tracked targets | mean return | bound |",
-             "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['scenario']} | {r['spawn_fraction']} | {r['policy']} | {_pct(r['success_rate'])} "
-              f"| {r['tracked_targets']} | {r['mean_return']} | {_pct(r['reachability_bound'])} |" for r in references]
-    return "\n".join(lines)
+    header = ["scenario", "spawn_fraction", "policy", "success rate", "tracked targets", "mean return", "bound"]
+    return _markdown(header,
+                     [[r["scenario"], r["spawn_fraction"], r["policy"], _pct(r["success_rate"]), r["tracked_targets"],
+                       r["mean_return"], _pct(r["reachability_bound"])] for r in references])
 
 
 def _spawn(spawn: list[dict[str, Any]]) -> str:
-    lines = ["| spawn_fraction | seed | env steps | success rate | tracked targets | mean return | bound |",
-             "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['spawn_fraction']} | {r['seed']} | {r['env_steps']:,} | {_pct(r['success_rate'])} "
-              f"| {r['tracked_targets']:.2f} | {r['mean_return']} | {_pct(r['reachability_bound'])} |" for r in spawn]
-    return "\n".join(lines)
+    return _markdown(["spawn_fraction", "seed", "env steps", "success rate", "tracked targets", "mean return", "bound"],
+                     [[r["spawn_fraction"], r["seed"], f"{r['env_steps']:,}", _pct(r["success_rate"]),
+                       f"{r['tracked_targets']:.2f}", r["mean_return"], _pct(r["reachability_bound"])] for r in spawn])
 
 
 def write_report(profile: Profile, out: str, runs, grouped, references, spawn, results: Path,
@@ -102,6 +119,7 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
         f"swarmtrack reproduce --profile {profile.name} --out {out} --stage aggregate --results {results}",
         "```",
         "",
+        *_history(out),
         f"- Runs: `{out}/runs/<scenario>_<learner>_seed<N>/` (config.yaml, metrics.csv, checkpoints, eval.json).",
         f"- Machine of the runs: {'; '.join(machines)}; one torch thread per run.",
         f"- Commit of the runs: {', '.join(c[:12] for c in commits)}; aggregated at commit "

@@ -92,10 +92,28 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
     return failures
 
 
+HISTORY_FILE = "history.jsonl"
+
+
+def record_invocation(out: str, settings: dict[str, Any]) -> None:
+    """Append this invocation (time, settings, commit, command line) to OUT/history.jsonl, for the report."""
+    import datetime
+    import json
+
+    from ..io import git_commit
+
+    Path(out).mkdir(parents=True, exist_ok=True)
+    line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"), **settings,
+            "commit": git_commit()}
+    with open(Path(out) / HISTORY_FILE, "a") as f:  # one short append per invocation: a log, not a result
+        f.write(json.dumps(line) + "\n")
+
+
 def reproduce(profile_name: str, out: str, backend: str = "local", workers: int | None = None,
               address: str | None = None, results: str | None = None, pretrained: str | None = None,
               stage: str = "all",
-              scenarios=None, algos=None, seeds=None, progress: bool = True) -> int:
+              scenarios=None, algos=None, seeds=None, progress: bool = True, command: str | None = None) -> int:
+    """The whole of ``swarmtrack reproduce``; ``command`` is the command line to record (None: the API)."""
     import os
 
     profile = get_profile(profile_name)
@@ -109,6 +127,8 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
         raise ValueError("--address applies to the ray backend")
     entries = select(profile.entries(), scenarios, algos, seeds)
     workers = workers or max(1, min(os.cpu_count() or 1, len(entries)))
+    record_invocation(out, {"profile": profile_name, "stage": stage, "backend": backend, "workers": workers,
+                            "scenarios": scenarios, "algos": algos, "seeds": seeds, "command": command})
     failures = []
     if stage in ("all", "train"):
         failures = train_grid(entries, profile, out, backend, workers, address, progress)

@@ -129,6 +129,7 @@ def test_smoke_grid_figures_report_and_references(smoke):
         assert (results / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({name}.png)" in report
     assert "22 of the grid's 22 runs have finished" in report and "172.63" in report  # the paper's number beside
+    assert "Invocations on this grid" in report and "reproduce() from Python" in report
     refs = _rows(results / "reference_policies.csv")
     oracle = {(r["scenario"], r["spawn_fraction"]): float(r["success_rate"]) for r in refs if r["policy"] == "oracle"}
     assert set(oracle) == {("3v3", "0.25"), ("3v3", "0.5"), ("3v3", "1.0"), ("5v5", "0.25")}
@@ -248,3 +249,11 @@ def test_profiles_registry():
     assert set(PROFILES) == {"smoke", "quick", "full"}
     with pytest.raises(ValueError, match="unknown profile"):
         get_profile("medium")
+
+
+def test_evaluate_violins_needs_a_png(tmp_path, capsys):
+    assert main(["evaluate", "--policy", "greedy", "--episodes", "2", "--out", str(tmp_path / "e.json"),
+                 "--violins", str(tmp_path / "v.pdf")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--violins must end in .png" in err
+    assert not (tmp_path / "e.json").exists()

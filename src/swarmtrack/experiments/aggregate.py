@@ -79,6 +79,12 @@ def table_runs(runs: list[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
     return rows
 
 
+def short_commit(commit: str | None) -> str:
+    """12 hex digits, keeping the '-dirty' mark of a run made from a modified tree."""
+    text = str(commit)
+    return text[:12] + ("-dirty" if text.endswith("-dirty") else "")
+
+
 def _fmt(x: float, digits: int = 4) -> str:
     return "" if x is None or not np.isfinite(x) else f"{x:.{digits}f}"
 
@@ -103,9 +109,18 @@ def table5_rows(runs: list[RunResult], profile: Profile) -> list[dict[str, str]]
             "seed_list": " ".join(str(r.entry.seed) for r in group), "profile": profile.name,
             "profile_steps": str(profile.total_steps),
             "train_minutes_per_run": _fmt(np.mean([r.train_minutes for r in group]), 1),
-            "commit": " ".join(sorted({r.commit[:12] for r in group})),
+            "commit": " ".join(sorted({short_commit(r.commit) for r in group})),
         })
     return rows
+
+
+def run_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
+    """One row per finished run: what every aggregate is computed from."""
+    return [{"run": r.entry.name, "scenario": r.entry.variant, "algo": r.entry.algo, "seed": r.entry.seed,
+             "env_steps": r.env_steps, "success_rate": r.eval["success_rate"],
+             "tracked_targets": r.eval["tracked_targets"], "mean_return": round(r.eval["mean_return"], 2),
+             "return_std_over_episodes": round(r.eval["return_std"], 2),
+             "train_minutes": round(r.train_minutes, 1), "commit": short_commit(r.commit)} for r in runs]
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]], columns) -> Path:
@@ -179,7 +194,9 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     runs = collect(profile, out)
     if not runs:
         raise ValueError(f"no finished runs of profile {profile.name!r} in {Path(out) / 'runs'} yet")
-    written = [write_csv(results_dir / "table5.csv", table5_rows(runs, profile), TABLE5_COLUMNS)]
+    per_run = run_rows(runs)
+    written = [write_csv(results_dir / "table5.csv", table5_rows(runs, profile), TABLE5_COLUMNS),
+               write_csv(results_dir / "runs.csv", per_run, per_run[0].keys())]
     scenarios = list(dict.fromkeys(r.entry.scenario for r in runs if not r.entry.scenario.endswith("-uniform")))
     references = reference_rows(scenarios)
     written.append(write_csv(results_dir / "reference_policies.csv", references, references[0].keys()))

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..io import atomic_write_bytes, provenance
+from .aggregate import PAPER_TABLE5, short_commit
 from .profiles import ABLATIONS, LEARNERS, Profile
 
 WHY = """\
@@ -37,8 +38,6 @@ def _num(text: str) -> float:
 
 
 def _table5(rows: list[dict[str, str]]) -> str:
-    from .aggregate import PAPER_TABLE5
-
     lines = ["| scenario | learner | seeds | env steps | success rate [95% CI] | IQM | paper | gap (points) "
              "| tracked targets | paper | mean return ± std over seeds | paper | bound |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -68,7 +67,7 @@ def _history(out: str) -> list[str]:
         return []
     calls = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     return ["- Invocations on this grid (from `history.jsonl`):", *(
-        f"  - {c['time']}: `{c.get('command') or 'reproduce() from Python'}` (commit {str(c['commit'])[:12]})"
+        f"  - {c['time']}: `{c.get('command') or 'reproduce() from Python'}` (commit {short_commit(c['commit'])})"
         for c in calls)]
 
 
@@ -122,8 +121,8 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
         *_history(out),
         f"- Runs: `{out}/runs/<scenario>_<learner>_seed<N>/` (config.yaml, metrics.csv, checkpoints, eval.json).",
         f"- Machine of the runs: {'; '.join(machines)}; one torch thread per run.",
-        f"- Commit of the runs: {', '.join(c[:12] for c in commits)}; aggregated at commit "
-        f"{str(here['commit'])[:12]} (swarmtrack {here['swarmtrack']}).",
+        f"- Commit of the runs: {', '.join(short_commit(c) for c in commits)}; aggregated at commit "
+        f"{short_commit(here['commit'])} (swarmtrack {here['swarmtrack']}).",
         f"- Training wall time: {total_minutes / 60:.1f} h in all over {len(runs)} runs (per row: "
         "`train_minutes_per_run` in table5.csv), the runs two at a time on 2 cores.",
         "- Evaluation: each finished run's greedy policy on 100 held-out episodes (evaluation seed 12345, the "
@@ -151,6 +150,13 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
                   "`3v3-uniform`):", "", _spawn(spawn), ""]
     parts += ["## Figures", ""]
     parts += [f"![{p.stem}]({rel(p)})\n" for p in figures]
+    parts += ["", "## Every finished run", "",
+              "From `runs.csv`: the held-out evaluation of each run's final policy.", "",
+              _markdown(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
+                         "training minutes", "commit"],
+                        [[f"`{r.entry.name}`", r.entry.seed, f"{r.env_steps:,}", f"{r.eval['success_rate']:.3f}",
+                          f"{r.eval['tracked_targets']:.2f}", f"{r.eval['mean_return']:.1f}", f"{r.train_minutes:.1f}",
+                          short_commit(r.commit)] for r in runs])]
     parts += ["", "## Pretrained policies", "",
               "The exported folder `<learner>_<scenario>/` (beside the grid's `runs/`, or where `--pretrained` "
               "says) holds the final policy of the median seed of each FMASAC and MAPPO row, checked on 100 new "

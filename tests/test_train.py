@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import os
 import signal
 import subprocess
@@ -93,6 +94,8 @@ def test_resume_continues_exactly(tmp_path, monkeypatch, algo):
     monkeypatch.setattr(Run, "_iteration", original)
     resumed = Run.resume(tmp_path / "broken")
     assert resumed.env_steps == 60 and resumed.buffer.size == (6 if resumed.learner.off_policy else 0)
+    (record,) = [json.loads(line) for line in (tmp_path / "broken" / "resumes.jsonl").read_text().splitlines()]
+    assert record["env_steps"] == 60 and "commit" in record
     resumed.train(progress=False)
     assert all(torch.equal(x, y) for x, y in zip(learner_params(whole), learner_params(resumed), strict=True))
     assert getattr(resumed.learner, "alpha", None) == getattr(whole.learner, "alpha", None)

@@ -64,10 +64,23 @@ def collect(profile: Profile, out: str) -> list[RunResult]:
         folder = run_dir(out, entry)
         if not (folder / "eval.json").exists():
             continue
-        config = yaml.safe_load((folder / "config.yaml").read_text())
         found.append(RunResult(entry, folder, json.loads((folder / "eval.json").read_text()), read_metrics(folder),
-                               str((config.get("provenance") or {}).get("commit"))))
+                               run_commits(folder)))
     return found
+
+
+def run_commits(folder: Path) -> str:
+    """The commit that started a run, then '+' and each other commit that resumed it."""
+    from ..train.loop import RESUMES_FILE
+
+    config = yaml.safe_load((folder / "config.yaml").read_text())
+    commits = [str((config.get("provenance") or {}).get("commit"))]
+    if (folder / RESUMES_FILE).exists():
+        for line in (folder / RESUMES_FILE).read_text().splitlines():
+            commit = str(json.loads(line)["commit"]) if line.strip() else commits[-1]
+            if commit not in commits:
+                commits.append(commit)
+    return "+".join(commits)
 
 
 def table_runs(runs: list[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
@@ -80,9 +93,8 @@ def table_runs(runs: list[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
 
 
 def short_commit(commit: str | None) -> str:
-    """12 hex digits, keeping the '-dirty' mark of a run made from a modified tree."""
-    text = str(commit)
-    return text[:12] + ("-dirty" if text.endswith("-dirty") else "")
+    """12 hex digits of each '+'-joined commit, keeping the '-dirty' mark of a modified tree."""
+    return "+".join(c[:12] + ("-dirty" if c.endswith("-dirty") else "") for c in str(commit).split("+"))
 
 
 def _fmt(x: float, digits: int = 4) -> str:

@@ -33,6 +33,7 @@ from .rollout import collect_episodes
 
 VALIDATION_SEED = 54321  # evaluations during training; final held-out evaluations use EVAL_SEED
 TRAIN_WINDOW = 80  # episodes in the training success window (the paper's)
+RESUMES_FILE = "resumes.jsonl"
 
 
 @dataclass
@@ -141,7 +142,19 @@ class Run:
             return run
         run.load(ckpt)
         run.logger = RunLogger(run_dir, resume_steps=run.env_steps)
+        run.record_resume()
         return run
+
+    def record_resume(self) -> None:
+        """Append (time, step, commit) to resumes.jsonl: config.yaml names the commit that started the
+        run, this names each one that continued it."""
+        import datetime
+        import json
+
+        line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "env_steps": self.env_steps, "commit": provenance()["commit"]}
+        with open(self.dir / RESUMES_FILE, "a") as f:
+            f.write(json.dumps(line) + "\n")
 
     def state(self) -> dict[str, Any]:
         return {"learner": self.learner.state_dict(), "env_steps": self.env_steps, "episodes": self.episodes,

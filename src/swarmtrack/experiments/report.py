@@ -17,16 +17,16 @@ from .aggregate import PAPER_TABLE5, short_commit
 from .profiles import ABLATIONS, LEARNERS, Profile
 
 WHY = """\
-Why we fall short, as far as we know (the diagnosis, with the runs behind it, is in the README's
-"Learning" section): the learners first learn to avoid the collision and boundary penalties and only
-late in the budget start to hold targets, and the curves are still rising at the end of the budget.
-For FMASAC the actor lags its critic: at the end of training it is far (in KL) from the softmax
-policy its critic implies (`scripts/actor_gap.py`). The paper does not say how many gradient steps it
-made per collected episode; we make 0.5 (on 64 replayed episodes each), a choice for CPU time, and
-4x as many did not close the gap at equal updates (`results/fmasac_3v3_update_budget.md`). The
-paper's code is not public and its environment was built on MPE, so its reward scale need not match
-ours: compare success rates and tracked targets, not returns. The oracle policy and the reachability
-bound (below) show how much of each scenario can be won at all."""
+Why we fall short, as far as we know. The diagnosis, with the runs behind it, is in the README's
+"Learning" section; in short: the learners first learn to avoid the collision and boundary penalties
+and start to hold targets only late in the budget (figures 5 and 7 show where each one stands). For
+FMASAC the actor lags its critic: at the end of training it is far, in KL, from the softmax policy
+its critic implies (`scripts/actor_gap.py`). The paper does not say how many gradient steps it made
+per collected episode; we make 0.5 (on 64 replayed episodes each), a choice for CPU time, and 4x as
+many did not close the gap at an equal number of updates (`results/fmasac_3v3_update_budget.md`).
+The paper's code is not public and its environment was built on MPE, so its reward scale need not
+match ours: compare success rates and tracked targets, not returns. The oracle policy and the
+reachability bound (below) show how much of each scenario can be won at all."""
 
 
 def _pct(x: float) -> str:

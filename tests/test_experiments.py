@@ -257,3 +257,37 @@ def test_evaluate_violins_needs_a_png(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--violins must end in .png" in err
     assert not (tmp_path / "e.json").exists()
+
+
+def test_sigterm_stops_the_workers_and_leaves_a_resumable_grid(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "grid"
+    cmd = [sys.executable, "-m", "swarmtrack.cli", "reproduce", "--profile", "quick", "--scenarios", "3v3",
+           "--algos", "mappo", "--seeds", "0", "--workers", "1", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    config = out / "runs" / "3v3_mappo_seed0" / "config.yaml"
+    deadline = time.time() + 120
+    while not config.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    assert config.exists(), proc.communicate()[1].decode()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err.decode()[-2000:]
+    deadline = time.time() + 20
+
+    def group_alive() -> bool:
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+    while group_alive() and time.time() < deadline:
+        time.sleep(0.2)
+    assert not group_alive()  # no worker (nor multiprocessing's helper) outlives the command
+    assert status(out, GridEntry("3v3", "mappo", 0), get_profile("quick")) == "partial"

@@ -19,7 +19,7 @@ import yaml
 
 from ..eval.figures import read_metrics
 from ..io import atomic_write_bytes
-from .grid import TRACES_FILE, run_dir
+from .grid import TRACES_FILE, run_dir, status
 from .profiles import ABLATIONS, LEARNERS, SPAWN_FRACTIONS, SPAWN_SCENARIO, GridEntry, Profile
 from .stats import bootstrap_ci, iqm
 
@@ -62,7 +62,7 @@ def collect(profile: Profile, out: str) -> list[RunResult]:
     found = []
     for entry in profile.entries():
         folder = run_dir(out, entry)
-        if not (folder / "eval.json").exists():
+        if status(out, entry, profile) != "done":  # raises for a folder with other settings
             continue
         found.append(RunResult(entry, folder, json.loads((folder / "eval.json").read_text()), read_metrics(folder),
                                run_commits(folder)))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
@@ -26,6 +27,7 @@ def run_local(entries: list[GridEntry], profile: Profile, out: str, workers: int
     # spawn, not fork: a forked child would inherit this process's torch and numba thread pools
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         pending = {pool.submit(execute, e, profile, out): e for e in entries}
+        previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)  # `kill` stops the workers too
         try:
             while pending:
                 finished, _ = wait(pending, timeout=poll_s, return_when=FIRST_COMPLETED)
@@ -40,6 +42,12 @@ def run_local(entries: list[GridEntry], profile: Profile, out: str, workers: int
             for proc in list(getattr(pool, "_processes", {}).values()):  # workers die; checkpoints stay
                 proc.terminate()
             raise
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def run_ray(entries: list[GridEntry], profile: Profile, out: str, workers: int, on_done: Done,

@@ -61,10 +61,11 @@ def learners_over_training(grouped, algos, scenarios, path: Path, title: str) ->
 
 
 def distances_over_training(grouped, scenario: str, path: Path) -> Path | None:
-    """Figure 7: UAV-target and UAV-UAV distances and success over training, every learner on one scenario."""
+    """Figure 7: UAV-target and UAV-UAV distances and success over training, the four learners on one
+    scenario (the ablations have figure 6)."""
     from ..env.config import make_config
 
-    algos = [a for a in LEARNERS + ABLATIONS if (scenario, a) in grouped]
+    algos = [a for a in LEARNERS if (scenario, a) in grouped]
     if not algos:
         return None
     cfg = make_config(scenario)

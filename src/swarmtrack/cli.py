@@ -56,9 +56,12 @@ def _policy(args):
         scenario = args.scenario or "3v3"
         cfg = make_config(scenario, **overrides)
         return make_policy(args.policy, cfg, seed=seed), cfg, scenario, overrides, args.policy
+    import torch
+
     from .train import load_trained_policy
     from .train.loop import env_spec
 
+    torch.set_num_threads(1)  # as in training and the grid's evaluations: the same numbers on any machine
     spec, policy = load_trained_policy(args.run_dir, deterministic=not args.stochastic, seed=seed)
     scenario = args.scenario or spec.scenario
     overrides = {**(spec.env_overrides if args.scenario is None else {}), **overrides}

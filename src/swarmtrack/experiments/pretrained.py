@@ -46,9 +46,12 @@ def export_policy(run_folder: Path, dest: Path) -> Path:
 
 def check_policy(folder: Path, episodes: int = 100, seed: int = CHECK_SEED) -> dict[str, Any]:
     """The exported policy on new episodes, beside the table's evaluation of the same policy."""
+    import torch
+
     from ..eval.evaluate import evaluate
     from ..train import load_trained_policy
 
+    torch.set_num_threads(1)  # as the grid's workers, so the numbers do not depend on the machine's cores
     spec, policy = load_trained_policy(folder, deterministic=True)
     fresh = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,
                      policy_name=str(folder), episodes=episodes, seed=seed)

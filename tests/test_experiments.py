@@ -27,10 +27,9 @@ SPEC_COLUMNS = ("scenario", "algo", "seeds", "env_steps", "mean_return", "return
 
 # ---------------------------------------------------------------- statistics
 def test_iqm_by_hand():
-    assert iqm([4, 1, 3, 2]) == pytest.approx(2.5)  # middle two of 1 2 3 4
-    # 5 values: quarters cut 1 and 4 into x2 and x4 -> weights 3/4, 1, 3/4 on 2, 3, 4: (1.5 + 3 + 3) / 2.5
-    assert iqm([5, 4, 3, 2, 1]) == pytest.approx(3.0)
-    assert iqm([0.0, 0.0, 0.1, 0.2, 1.0]) == pytest.approx((0.75 * 0.0 + 0.1 + 0.75 * 0.2) / 2.5)
+    assert iqm([4, 1, 3, 2]) == pytest.approx(2.5)  # drop 1 at each end: mean of 2 and 3
+    assert iqm([5, 4, 3, 2, 1]) == pytest.approx(3.0)  # floor(5/4) = 1 at each end: mean of 2 3 4
+    assert iqm([0.0, 0.0, 0.1, 0.2, 1.0]) == pytest.approx(0.1)  # mean of 0, 0.1, 0.2
     assert iqm([1, 2, 3, 4, 5, 6, 7, 1000]) == pytest.approx(4.5)  # 3 4 5 6: the outlier is ignored
     assert iqm([7.0]) == 7.0 and np.isnan(iqm([]))
 

@@ -3,7 +3,7 @@
 With 5 seeds a t-interval leans on normality the success rates do not have (they pile up at 0 and 1);
 the percentile bootstrap (Efron & Tibshirani 1993, ch. 13) does not, at the price of being too
 narrow for very few seeds. The interquartile mean (Agarwal et al., NeurIPS 2021) is the mean of the
-middle half, robust to one outlying seed. Fewer than two seeds give no interval (NaN).
+middle half, robust to one outlying seed (computed as rliable does). Fewer than two seeds give no interval (NaN).
 """
 
 from __future__ import annotations
@@ -33,15 +33,9 @@ def bootstrap_ci(values, confidence: float = 0.95, resamples: int = BOOTSTRAP_RE
 
 
 def iqm(values) -> float:
-    """The interquartile mean: the mean of the values left after dropping the lowest and the highest
-    quarter, with the boundary values weighted by the fraction of them inside (so it is defined and
-    continuous for any count): 4 values give the mean of the middle two, 5 values (3 x2 + 4 x3 + 3 x4) / 10
-    for x1 <= ... <= x5."""
-    x = np.sort(np.asarray(values, dtype=float).ravel())
-    n = x.size
-    if n == 0:
-        return float("nan")
-    # Each value covers [i/n, (i+1)/n) of the sample's quantile range; keep the part in [1/4, 3/4).
-    lo, hi = np.arange(n) / n, np.arange(1, n + 1) / n
-    weight = np.clip(np.minimum(hi, 0.75) - np.maximum(lo, 0.25), 0, None)
-    return float((weight * x).sum() / weight.sum())
+    """The interquartile mean as rliable computes it (``scipy.stats.trim_mean(x, 0.25)``): the mean after
+    dropping floor(n/4) values at each end, so 4 or 5 seeds give the mean of the middle 2 or 3."""
+    from scipy.stats import trim_mean
+
+    x = np.asarray(values, dtype=float).ravel()
+    return float(trim_mean(x, 0.25)) if x.size else float("nan")

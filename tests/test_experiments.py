@@ -129,6 +129,9 @@ def test_smoke_grid_figures_report_and_references(smoke):
         assert f"({name}.png)" in report
     assert "22 of the grid's 22 runs have finished" in report and "172.63" in report  # the paper's number beside
     assert "Invocations on this grid" in report and "reproduce() from Python" in report
+    for name in ("config.yaml", "metrics.csv", "eval.json"):
+        copy = results / "grid" / "3v3_fmasac_seed0" / name
+        assert copy.read_bytes() == (smoke / "runs" / "3v3_fmasac_seed0" / name).read_bytes()
     refs = _rows(results / "reference_policies.csv")
     oracle = {(r["scenario"], r["spawn_fraction"]): float(r["success_rate"]) for r in refs if r["policy"] == "oracle"}
     assert set(oracle) == {("3v3", "0.25"), ("3v3", "0.5"), ("3v3", "1.0"), ("5v5", "0.25")}

@@ -135,6 +135,19 @@ def run_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
              "train_minutes": round(r.train_minutes, 1), "commit": short_commit(r.commit)} for r in runs]
 
 
+RUN_RECORDS = ("config.yaml", "metrics.csv", "eval.json")
+
+
+def archive_runs(runs: list[RunResult], dest: Path) -> list[Path]:
+    """Copy each run's small records (config, learning curve, held-out evaluation) beside the table, so
+    the committed results keep what every number came from; checkpoints and traces stay in the grid."""
+    written = []
+    for r in runs:
+        for name in RUN_RECORDS:
+            written.append(atomic_write_bytes(dest / r.entry.name / name, (r.folder / name).read_bytes()))
+    return written
+
+
 def write_csv(path: Path, rows: list[dict[str, Any]], columns) -> Path:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
@@ -216,6 +229,8 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     if spawn:
         written.append(write_csv(results_dir / "spawn_fraction.csv", spawn, spawn[0].keys()))
     grouped = table_runs(runs)
+    archive_runs(runs, results_dir / "grid")
+    written.append(results_dir / "grid")
     written += figures.grid_figures(grouped, references, spawn, results_dir)
     if pretrained:
         written += export_all(grouped, Path(pretrained))

@@ -66,7 +66,9 @@ def _history(out: str) -> list[str]:
     if not path.exists():
         return []
     calls = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return ["- Invocations on this grid (from `history.jsonl`):", *(
+    aggregations = [c for c in calls if c.get("stage") == "aggregate"]
+    calls = [c for c in calls if c.get("stage") != "aggregate"] + aggregations[-1:]  # training, and this report
+    return ["- Invocations that trained this grid, and the latest aggregation (all in `history.jsonl`):", *(
         f"  - {c['time']}: `{c.get('command') or 'reproduce() from Python'}` (commit {short_commit(c['commit'])})"
         for c in calls)]
 
@@ -100,7 +102,14 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
                        f"({r.eval.get('provenance', {}).get('machine', {}).get('cores')} cores)" for r in runs})
     commits = sorted({r.commit for r in runs})
     total_minutes = sum(r.train_minutes for r in runs)
-    missing = [e.name for e in expected if e.name not in {r.entry.name for r in runs}]
+    finished = {r.entry.name for r in runs}
+    missing: dict[str, dict[str, list[int]]] = {}
+    for e in expected:
+        if e.name not in finished:
+            missing.setdefault(e.variant, {}).setdefault(e.algo, []).append(e.seed)
+    missing_text = "; ".join(f"{variant}: " + ", ".join(f"{algo} seeds {' '.join(map(str, seeds))}"
+                                                        for algo, seeds in algos.items())
+                             for variant, algos in missing.items())
     rel = lambda p: os.path.relpath(p, results)  # noqa: E731
     figures = [p for p in written if p.suffix == ".png"]
     here = provenance()
@@ -109,7 +118,7 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
         "",
         f"Profile `{profile.name}`: {profile.about}. **{len(runs)} of the grid's {len(expected)} runs have "
         f"finished**; every row below says how many seeds and steps are behind it. "
-        + (f"Not finished yet: {', '.join(missing)}." if missing else "The grid is complete."),
+        + (f"Not finished yet: {missing_text}." if missing else "The grid is complete."),
         "",
         "## How this was made",
         "",
@@ -119,7 +128,8 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
         "```",
         "",
         *_history(out),
-        f"- Runs: `{out}/runs/<scenario>_<learner>_seed<N>/` (config.yaml, metrics.csv, checkpoints, eval.json).",
+        f"- Runs: `{out}/runs/<scenario>_<learner>_seed<N>/` (config.yaml, metrics.csv, checkpoints, eval.json); "
+        "each run's config.yaml, metrics.csv and eval.json are copied to `grid/<run>/` beside this report.",
         f"- Machine of the runs: {'; '.join(machines)}; one torch thread per run.",
         f"- Commit of the runs: {', '.join(short_commit(c) for c in commits)}; aggregated at commit "
         f"{short_commit(here['commit'])} (swarmtrack {here['swarmtrack']}).",

@@ -139,7 +139,8 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
         "same episodes for every run of a scenario, none of them seen in training), SER weight 0.",
         "- Statistics over seeds: mean, percentile-bootstrap 95% interval (10,000 resamples), interquartile "
         "mean (IQM); return std is the sample std of the per-seed mean returns (the paper's most plausible "
-        "reading).",
+        "reading). With 2 or 3 seeds a bootstrap interval is too narrow (it can only resample the seeds it has): "
+        "read those rows as a range of the seeds, not as a 95% interval.",
         "",
         "## Table 5: ours beside the paper's",
         "",

@@ -128,7 +128,7 @@ def test_smoke_grid_figures_report_and_references(smoke):
         assert (results / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"({name}.png)" in report
     assert "22 of the grid's 22 runs have finished" in report and "172.63" in report  # the paper's number beside
-    assert "Invocations on this grid" in report and "reproduce() from Python" in report
+    assert "Invocations that trained this grid" in report and "reproduce() from Python" in report
     for name in ("config.yaml", "metrics.csv", "eval.json"):
         copy = results / "grid" / "3v3_fmasac_seed0" / name
         assert copy.read_bytes() == (smoke / "runs" / "3v3_fmasac_seed0" / name).read_bytes()

@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from swarmtrack.cli import main
+from swarmtrack.env.config import SCENARIOS
 from swarmtrack.experiments import PROFILES, get_profile
 from swarmtrack.experiments.aggregate import TABLE5_COLUMNS, representative
 from swarmtrack.experiments.grid import entry_spec, run_dir, status
-from swarmtrack.experiments.profiles import ABLATIONS, LEARNERS, GridEntry
+from swarmtrack.experiments.profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_SCENARIO, GridEntry
 from swarmtrack.experiments.reproduce import reproduce, select
 from swarmtrack.experiments.stats import bootstrap_ci, iqm
 from swarmtrack.train import TrainConfig
@@ -76,6 +77,10 @@ def test_spawn_fraction_entries():
     spawn = [e for e in entries if e.env_overrides or e.scenario.endswith("-uniform")]
     assert {e.name for e in spawn} == {"3v3-spawnfraction0.5_fmasac_seed0", "3v3-uniform_fmasac_seed0"}
     assert entry_spec(spawn[0], get_profile("quick")).env_config.spawn_fraction == 0.5
+    assert [e.spawn_fraction for e in spawn] == [0.5, 1.0] and all(e.is_spawn_variant for e in spawn)
+    assert SCENARIOS[SPAWN_SCENARIO].spawn_fraction == PRESET_SPAWN_FRACTION  # the preset's runs are that point
+    assert not GridEntry("3v3", "fmasac", 0).is_spawn_variant
+    assert GridEntry("3v3-uniform", "fmasac", 0).base_scenario == "3v3"
 
 
 def test_select_filters_and_rejects_what_the_grid_lacks():

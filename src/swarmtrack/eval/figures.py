@@ -75,6 +75,13 @@ def save_png(fig, path: str | os.PathLike) -> Path:
     return atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png"))
 
 
+def range_marks(cfg) -> dict[str, tuple[float, str]]:
+    """The distances the paper's figures 7-9 mark, with their labels: sensing, safe, communication."""
+    return {"sensing": (cfg.obs_range, f"sensing {cfg.obs_range:.0f} m"),
+            "safe": (cfg.safe_distance, f"safe {cfg.safe_distance:.0f} m"),
+            "communication": (cfg.comm_range, f"communication {cfg.comm_range:.0f} m")}
+
+
 def range_lines(ax, lines) -> None:
     for value, text in lines:
         ax.axhline(value, ls="--", lw=1, color="gray")
@@ -88,12 +95,11 @@ def plot_episode_distances(traces: dict[str, np.ndarray], cfg, path: str | os.Pa
     ``traces`` holds ``nearest_target_distance`` and ``nearest_uav_distance`` as [T, B, n]."""
     fig, axes = new_figure(1, 2, size=(11, 3.8))
     t = np.arange(1, traces["nearest_target_distance"].shape[0] + 1)
+    marks = range_marks(cfg)
     for key, ax, label, lines in (
-            ("nearest_target_distance", axes[0, 0], "(a) UAV to nearest target (m)",
-             [(cfg.obs_range, f"sensing {cfg.obs_range:.0f} m")]),
+            ("nearest_target_distance", axes[0, 0], "(a) UAV to nearest target (m)", [marks["sensing"]]),
             ("nearest_uav_distance", axes[0, 1], "(b) UAV to nearest UAV (m)",
-             [(cfg.safe_distance, f"safe {cfg.safe_distance:.0f} m"),
-              (cfg.comm_range, f"communication {cfg.comm_range:.0f} m")])):
+             [marks["safe"], marks["communication"]])):
         d = traces[key][:, episode]
         for i in range(d.shape[1]):
             ax.plot(t, d[:, i], lw=1, label=f"uav_{i}")
@@ -116,10 +122,9 @@ def plot_test_episodes(traces: dict[str, np.ndarray], cfg, path: str | os.PathLi
     success = (traces["uav_tracking_steps"] > cfg.success_steps).mean(axis=0)
     fig, axes = new_figure(1, 3, size=(min(18.0, 9 + 0.9 * n), 4.0))
     positions = np.arange(n)
-    for ax, d, label, lines in ((axes[0, 0], near_target, "(a) UAV to nearest target (m)",
-                                 [(cfg.obs_range, f"sensing {cfg.obs_range:.0f} m")]),
-                                (axes[0, 1], near_uav, "(b) UAV to nearest UAV (m)",
-                                 [(cfg.comm_range, f"communication {cfg.comm_range:.0f} m")])):
+    marks = range_marks(cfg)
+    for ax, d, label, lines in ((axes[0, 0], near_target, "(a) UAV to nearest target (m)", [marks["sensing"]]),
+                                (axes[0, 1], near_uav, "(b) UAV to nearest UAV (m)", [marks["communication"]])):
         columns = [d[:, :, i].ravel() for i in range(n)]
         columns = [c[np.isfinite(c)] for c in columns]
         if all(c.size for c in columns):

@@ -20,7 +20,7 @@ import yaml
 from ..eval.figures import read_metrics
 from ..io import atomic_write_bytes
 from .grid import TRACES_FILE, run_dir, status
-from .profiles import ABLATIONS, LEARNERS, SPAWN_FRACTIONS, SPAWN_SCENARIO, GridEntry, Profile
+from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS, SPAWN_SCENARIO, GridEntry, Profile
 from .stats import bootstrap_ci, iqm
 
 # Yue et al., Drones 2023, 7(3):150, Table 5: (mean reward, reward std, avg tracked targets, success rate).
@@ -76,8 +76,8 @@ def run_commits(folder: Path) -> str:
     config = yaml.safe_load((folder / "config.yaml").read_text())
     commits = [str((config.get("provenance") or {}).get("commit"))]
     if (folder / RESUMES_FILE).exists():
-        for line in (folder / RESUMES_FILE).read_text().splitlines():
-            commit = str(json.loads(line)["commit"]) if line.strip() else commits[-1]
+        for line in filter(str.strip, (folder / RESUMES_FILE).read_text().splitlines()):
+            commit = str(json.loads(line)["commit"])
             if commit not in commits:
                 commits.append(commit)
     return "+".join(commits)
@@ -87,7 +87,7 @@ def table_runs(runs: list[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
     """Runs of the paper's grid (no spawn-fraction variants) by (scenario, algo), in grid order."""
     rows: dict[tuple[str, str], list[RunResult]] = {}
     for r in runs:
-        if not r.entry.env_overrides and not r.entry.scenario.endswith("-uniform"):
+        if not r.entry.is_spawn_variant:
             rows.setdefault((r.entry.scenario, r.entry.algo), []).append(r)
     return rows
 
@@ -166,7 +166,7 @@ def reference_rows(scenarios, episodes: int = 100) -> list[dict[str, Any]]:
 
     variants = [(s, {}) for s in scenarios]
     if SPAWN_SCENARIO in scenarios:
-        variants += [(SPAWN_SCENARIO, {"spawn_fraction": f}) for f in SPAWN_FRACTIONS if f != 0.25]
+        variants += [(SPAWN_SCENARIO, {"spawn_fraction": f}) for f in SPAWN_FRACTIONS if f != PRESET_SPAWN_FRACTION]
     rows = []
     for scenario, overrides in variants:
         cfg = make_config(scenario, **overrides)
@@ -184,13 +184,9 @@ def spawn_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
     """FMASAC trained (and evaluated) at each spawn fraction on 3v3, one row per run."""
     rows = []
     for r in runs:
-        if r.entry.algo != "fmasac" or not r.entry.scenario.startswith(SPAWN_SCENARIO):
+        if r.entry.algo != "fmasac" or r.entry.base_scenario != SPAWN_SCENARIO:
             continue
-        if r.entry.scenario not in (SPAWN_SCENARIO, f"{SPAWN_SCENARIO}-uniform"):
-            continue
-        fraction = dict(r.entry.env_overrides).get("spawn_fraction",
-                                                   1.0 if r.entry.scenario.endswith("-uniform") else 0.25)
-        rows.append({"spawn_fraction": fraction, "seed": r.entry.seed, "env_steps": r.env_steps,
+        rows.append({"spawn_fraction": r.entry.spawn_fraction, "seed": r.entry.seed, "env_steps": r.env_steps,
                      "success_rate": r.eval["success_rate"], "tracked_targets": r.eval["tracked_targets"],
                      "mean_return": round(r.eval["mean_return"], 2),
                      "reachability_bound": r.eval["reachability_bound"], "run": r.entry.name})
@@ -220,9 +216,10 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     if not runs:
         raise ValueError(f"no finished runs of profile {profile.name!r} in {Path(out) / 'runs'} yet")
     per_run = run_rows(runs)
-    written = [write_csv(results_dir / "table5.csv", table5_rows(runs, profile), TABLE5_COLUMNS),
+    table = table5_rows(runs, profile)
+    written = [write_csv(results_dir / "table5.csv", table, TABLE5_COLUMNS),
                write_csv(results_dir / "runs.csv", per_run, per_run[0].keys())]
-    scenarios = list(dict.fromkeys(r.entry.scenario for r in runs if not r.entry.scenario.endswith("-uniform")))
+    scenarios = list(dict.fromkeys(r.entry.base_scenario for r in runs))
     references = reference_rows(scenarios)
     written.append(write_csv(results_dir / "reference_policies.csv", references, references[0].keys()))
     spawn = spawn_rows(runs)
@@ -234,7 +231,7 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     written += figures.grid_figures(grouped, references, spawn, results_dir)
     if pretrained:
         written += export_all(grouped, Path(pretrained))
-    written.append(report.write_report(profile, out, runs, grouped, references, spawn, results_dir, written))
+    written.append(report.write_report(profile, out, runs, table, references, spawn, results_dir, written))
     return written
 
 

@@ -1,9 +1,9 @@
 """Where the runs of a grid execute: a process pool on this machine, or Ray core tasks on a cluster.
 
 Both call :func:`grid.execute` once per unfinished entry with one thread per worker (on a small
-machine, one thread a process was measured faster than processes sharing threads). The caller
-polls ``progress()`` for the steps done so far; a run failing stops nothing else, and the failures
-are reported at the end.
+machine, one thread a process was measured faster than processes sharing threads). ``on_done`` hears
+of each finished or failed run (a failure stops nothing else) and ``tick`` is called every
+``poll_s`` seconds, for the progress bar.
 """
 
 from __future__ import annotations

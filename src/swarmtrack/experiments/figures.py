@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..eval.figures import new_figure, plot_episode_distances, plot_test_episodes, range_lines, save_png
-from .profiles import ABLATIONS, LEARNERS, SPAWN_FRACTIONS
+from ..eval.figures import new_figure, plot_episode_distances, plot_test_episodes, range_lines, range_marks, save_png
+from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS
 from .stats import bootstrap_ci
 
 
@@ -68,13 +68,10 @@ def distances_over_training(grouped, scenario: str, path: Path) -> Path | None:
     algos = [a for a in LEARNERS if (scenario, a) in grouped]
     if not algos:
         return None
-    cfg = make_config(scenario)
+    marks = range_marks(make_config(scenario))
     fig, axes = new_figure(1, 3, size=(13.5, 3.8))
-    panels = [("mean_uav_target_distance", "(a) UAV to nearest target (m)",
-               [(cfg.obs_range, f"sensing {cfg.obs_range:.0f} m")]),
-              ("mean_uav_uav_distance", "(b) UAV to nearest UAV (m)",
-               [(cfg.safe_distance, f"safe {cfg.safe_distance:.0f} m"),
-                (cfg.comm_range, f"communication {cfg.comm_range:.0f} m")]),
+    panels = [("mean_uav_target_distance", "(a) UAV to nearest target (m)", [marks["sensing"]]),
+              ("mean_uav_uav_distance", "(b) UAV to nearest UAV (m)", [marks["safe"], marks["communication"]]),
               ("success_rate", "(c) success rate (held-out)", [])]
     for ax, (key, label, lines) in zip(axes[0], panels, strict=True):
         for i, algo in enumerate(algos):
@@ -109,7 +106,8 @@ def by_scenario(grouped, references: list[dict[str, Any]], path: Path) -> Path |
             err = np.abs(np.nan_to_num(ci.T - mean, nan=0.0))
             ax.errorbar(x, mean, yerr=err, marker="o", capsize=3, color=f"C{i}", label=algo, lw=1)
     for name, style in (("oracle", "kx--"), ("greedy", "k+:")):
-        rows = {r["scenario"]: r for r in references if r["policy"] == name and r["spawn_fraction"] == 0.25}
+        rows = {r["scenario"]: r for r in references if r["policy"] == name
+                and r["spawn_fraction"] == PRESET_SPAWN_FRACTION}
         have = [s for s in scenarios if s in rows]
         for ax, key in zip(axes[0], ("tracked_targets", "success_rate"), strict=True):
             ax.plot([sizes[s] for s in have], [rows[s][key] for s in have], style, lw=1, label=name)

@@ -7,6 +7,7 @@ grid killed at any moment continues where it stood on the next ``reproduce``.
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from pathlib import Path
@@ -89,8 +90,6 @@ def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> d
             run.logger.close()
         evaluate_run(folder, seed=EVAL_SEED)
     prune(folder)
-    import json
-
     result = json.loads((folder / "eval.json").read_text())
     return {"name": entry.name, "status": state, "seconds": time.perf_counter() - start,
             "success_rate": result["success_rate"], "mean_return": result["mean_return"]}

@@ -16,6 +16,7 @@ ABLATIONS = ("fmasac-fixed-alpha", "fmasac-no-ser")
 ABLATION_SCENARIO = "3v3"  # the paper runs its ablations on 3v3 only
 SPAWN_FRACTIONS = (0.25, 0.5, 1.0)
 SPAWN_SCENARIO = "3v3"
+PRESET_SPAWN_FRACTION = 0.25  # the preset's own: its runs are that point of the figure (checked by a test)
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,22 @@ class GridEntry:
     def variant(self) -> str:
         """The scenario with its overrides, as a table row names it (``3v3``, ``3v3 spawn_fraction=0.5``)."""
         return " ".join([self.scenario, *(f"{k}={v}" for k, v in self.env_overrides)])
+
+    @property
+    def base_scenario(self) -> str:
+        """The paper's preset this run belongs to (``3v3-uniform`` is 3v3 at spawn fraction 1)."""
+        return self.scenario.removesuffix("-uniform")
+
+    @property
+    def is_spawn_variant(self) -> bool:
+        """A run of the spawn-fraction figure beyond the preset's own (not a Table 5 row)."""
+        return bool(self.env_overrides) or self.scenario != self.base_scenario
+
+    @property
+    def spawn_fraction(self) -> float:
+        from ..env.config import make_config
+
+        return make_config(self.scenario, **dict(self.env_overrides)).spawn_fraction
 
     @property
     def name(self) -> str:
@@ -58,7 +75,8 @@ class Profile:
             for seed in self.seeds:
                 out += [GridEntry(scenario, algo, seed) for algo in algos]
                 if scenario == SPAWN_SCENARIO and seed == self.seeds[0]:  # early: one seed makes the figure
-                    out += [self.spawn_entry(f, s) for s in self.spawn_seeds for f in SPAWN_FRACTIONS if f != 0.25]
+                    out += [self.spawn_entry(f, s) for s in self.spawn_seeds for f in SPAWN_FRACTIONS
+                            if f != PRESET_SPAWN_FRACTION]
         return out
 
     @staticmethod

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..io import atomic_write_bytes, provenance
 from .aggregate import PAPER_TABLE5, short_commit
-from .profiles import ABLATIONS, LEARNERS, Profile
+from .profiles import Profile
 
 WHY = """\
 Why we fall short, as far as we know. The diagnosis, with the runs behind it, is in the README's
@@ -91,12 +91,9 @@ def _spawn(spawn: list[dict[str, Any]]) -> str:
                        f"{r['tracked_targets']:.2f}", r["mean_return"], _pct(r["reachability_bound"])] for r in spawn])
 
 
-def write_report(profile: Profile, out: str, runs, grouped, references, spawn, results: Path,
+def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], references, spawn, results: Path,
                  written: list[Path]) -> Path:
-    import csv
-
-    with open(results / "table5.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
+    """``rows`` are table5.csv's rows as written (strings)."""
     expected = profile.entries()
     machines = sorted({f"{r.eval.get('provenance', {}).get('machine', {}).get('cpu')} "
                        f"({r.eval.get('provenance', {}).get('machine', {}).get('cores')} cores)" for r in runs})
@@ -134,7 +131,8 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
         f"- Commit of the runs: {', '.join(short_commit(c) for c in commits)}; aggregated at commit "
         f"{short_commit(here['commit'])} (swarmtrack {here['swarmtrack']}).",
         f"- Training wall time: {total_minutes / 60:.1f} h in all over {len(runs)} runs (per row: "
-        "`train_minutes_per_run` in table5.csv), the runs two at a time on 2 cores.",
+        "`train_minutes_per_run` in table5.csv), measured inside each run while the grid ran `--workers` "
+        "runs side by side.",
         "- Evaluation: each finished run's greedy policy on 100 held-out episodes (evaluation seed 12345, the "
         "same episodes for every run of a scenario, none of them seen in training), SER weight 0.",
         "- Statistics over seeds: mean, percentile-bootstrap 95% interval (10,000 resamples), interquartile "
@@ -177,4 +175,4 @@ def write_report(profile: Profile, out: str, runs, grouped, references, spawn, r
     return atomic_write_bytes(results / "REPORT.md", text.encode())
 
 
-__all__ = ["ABLATIONS", "LEARNERS", "write_report"]
+__all__ = ["write_report"]

@@ -32,7 +32,7 @@ def select(entries: list[GridEntry], scenarios=None, algos=None, seeds=None) -> 
                 raise ValueError(f"--{label}s: {value!r} is not in this profile's grid "
                                  f"(it has {', '.join(map(str, sorted(have)))})")
     keep = [e for e in entries
-            if (not scenarios or e.scenario in scenarios or e.scenario.removesuffix("-uniform") in scenarios)
+            if (not scenarios or e.scenario in scenarios or e.base_scenario in scenarios)
             and (not algos or e.algo in algos) and (seeds is None or e.seed in seeds)]
     return keep
 

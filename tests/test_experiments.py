@@ -160,6 +160,25 @@ def test_smoke_grid_pretrained_policies_load_with_evaluate(smoke, tmp_path, caps
     assert check["new_seed"] != 12345 and check["new_episodes"] == 100
 
 
+def test_a_partial_grid_labels_every_row_and_still_shows_what_can_be_won(smoke, tmp_path):
+    """Some seeds of some rows: each measured row says how many of its planned seeds are behind it, the rows
+    with none are listed with the paper's numbers only, and the references cover scenarios no learner ran."""
+    from swarmtrack.experiments.aggregate import aggregate
+
+    for name in ("3v3_fmasac_seed0", "3v3_fmasac_seed1", "3v3_mappo_seed0"):
+        shutil.copytree(smoke / "runs" / name, tmp_path / "runs" / name)
+    aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
+    rows = _rows(tmp_path / "results" / "table5.csv")
+    assert [(r["scenario"], r["algo"], r["seeds"]) for r in rows] == [("3v3", "fmasac", "2"), ("3v3", "mappo", "1")]
+    report = (tmp_path / "results" / "REPORT.md").read_text()
+    assert "| 3v3 | fmasac | 2 of 2 (0 1) |" in report and "| 3v3 | mappo | 1 of 2 (0) |" in report
+    assert "| 5v5 | fmasac | 0 of 2 | - | not run yet | | 97.5% |" in report and "| 315.23 ± 1.32 | 100.0% |" in report
+    assert "| 3v3 | fmasac-no-ser | 0 of 2 | - | not run yet | | - |" in report
+    assert "3 of the grid's 22 runs have finished" in report
+    refs = _rows(tmp_path / "results" / "reference_policies.csv")
+    assert {(r["scenario"], r["policy"]) for r in refs} >= {("5v5", "oracle"), ("5v5", "greedy")}
+
+
 def test_finished_runs_are_skipped_and_pruned(smoke, capsys):
     folder = smoke / "runs" / "3v3_fmasac_seed0"
     assert [p.name for p in (folder / "checkpoints").glob("step_*")] == ["step_000001600"]

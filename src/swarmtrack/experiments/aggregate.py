@@ -219,8 +219,8 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     table = table5_rows(runs, profile)
     written = [write_csv(results_dir / "table5.csv", table, TABLE5_COLUMNS),
                write_csv(results_dir / "runs.csv", per_run, per_run[0].keys())]
-    scenarios = list(dict.fromkeys(r.entry.base_scenario for r in runs))
-    references = reference_rows(scenarios)
+    # every scenario of the profile, run or not: what can be won there is known before any learner ran
+    references = reference_rows(list(dict.fromkeys(e.base_scenario for e in profile.entries())))
     written.append(write_csv(results_dir / "reference_policies.csv", references, references[0].keys()))
     spawn = spawn_rows(runs)
     if spawn:

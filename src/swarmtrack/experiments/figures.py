@@ -86,19 +86,26 @@ def distances_over_training(grouped, scenario: str, path: Path) -> Path | None:
 
 
 def by_scenario(grouped, references: list[dict[str, Any]], path: Path) -> Path | None:
-    """Figure 10: tracked targets and success rate against swarm size, per learner (95% interval over seeds)."""
-    scenarios = list(dict.fromkeys(s for s, _ in grouped))
-    if not scenarios:
-        return None
+    """Figure 10: tracked targets and success rate against swarm size, per learner (95% interval over seeds),
+    the paper's Table 5 beside them (hollow), and greedy and oracle on every scenario, run or not."""
     from ..env.config import make_config
+    from .aggregate import PAPER_TABLE5
 
+    scenarios = list(dict.fromkeys([s for s, _ in grouped] + [r["scenario"] for r in references]))
+    if not grouped:
+        return None
     sizes = {s: make_config(s).n_uavs for s in scenarios}
     fig, axes = new_figure(1, 2, size=(10, 3.8))
     for i, algo in enumerate(LEARNERS):
+        offset = (i - 1.5) * 0.12
+        paper = [s for s in scenarios if algo in PAPER_TABLE5.get(s, {})]
+        for ax, column in zip(axes[0], (2, 3), strict=True):  # Table 5's tracked targets and success rate
+            ax.plot(np.array([sizes[s] for s in paper]) + offset, [PAPER_TABLE5[s][algo][column] for s in paper],
+                    "o", mfc="none", color=f"C{i}", ms=6, label="paper (hollow, same colour)" if i == 0 else None)
         have = [s for s in scenarios if (s, algo) in grouped]
         if not have:
             continue
-        x = np.array([sizes[s] for s in have]) + (i - 1.5) * 0.12
+        x = np.array([sizes[s] for s in have]) + offset
         for ax, key in zip(axes[0], ("tracked_targets", "success_rate"), strict=True):
             values = [np.array([r.eval[key] for r in grouped[s, algo]]) for s in have]
             mean = np.array([v.mean() for v in values])
@@ -117,7 +124,8 @@ def by_scenario(grouped, references: list[dict[str, Any]], path: Path) -> Path |
         ax.set_xlabel("UAVs (= targets)", fontsize=8)
         ax.set_xticks(sorted(sizes.values()))
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle("Figure 10: by swarm size, 100 held-out episodes per run (mean over seeds, 95% interval)",
+    fig.suptitle("Figure 10: by swarm size, 100 held-out episodes per run (mean over seeds, 95% interval; "
+                 "hollow: the paper's Table 5)",
                  fontsize=10)
     return save_png(fig, path)
 

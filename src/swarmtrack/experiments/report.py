@@ -14,7 +14,7 @@ import numpy as np
 
 from ..io import atomic_write_bytes, provenance
 from .aggregate import PAPER_TABLE5, short_commit
-from .profiles import Profile
+from .profiles import PRESET_SPAWN_FRACTION, Profile
 
 WHY = """\
 Why we fall short, as far as we know. The diagnosis, with the runs behind it, is in the README's
@@ -37,19 +37,34 @@ def _num(text: str) -> float:
     return float(text) if text not in ("", None) else float("nan")
 
 
-def _table5(rows: list[dict[str, str]]) -> str:
+def _table5(rows: list[dict[str, str]], profile: Profile, references: list[dict[str, Any]]) -> str:
+    """Every row of the profile's grid in grid order: measured rows, and those with no finished seed yet,
+    which show the paper's numbers and the scenario's reachability bound alone."""
+    bounds = {r["scenario"]: r["reachability_bound"] for r in references
+              if r["spawn_fraction"] == PRESET_SPAWN_FRACTION}
+    grid: dict[tuple[str, str], int] = {}
+    for e in profile.entries():
+        if not e.is_spawn_variant:
+            grid[e.scenario, e.algo] = grid.get((e.scenario, e.algo), 0) + 1
+    measured = {(r["scenario"], r["algo"]): r for r in rows}
     lines = ["| scenario | learner | seeds | env steps | success rate [95% CI] | IQM | paper | gap (points) "
              "| tracked targets | paper | mean return ± std over seeds | paper | bound |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        paper = PAPER_TABLE5.get(r["scenario"], {}).get(r["algo"])
+    for (scenario, algo), planned in grid.items():
+        paper = PAPER_TABLE5.get(scenario, {}).get(algo)
+        if (scenario, algo) not in measured:
+            lines.append(f"| {scenario} | {algo} | 0 of {planned} | - | not run yet | | "
+                         f"{_pct(paper[3]) if paper else '-'} | | | {paper[2] if paper else '-'} | | "
+                         f"{f'{paper[0]} ± {paper[1]}' if paper else '-'} | {_pct(bounds.get(scenario))} |")
+            continue
+        r = measured[scenario, algo]
         success = _num(r["success_rate"])
         ci = (f" [{_pct(_num(r['success_ci95_low']))}, {_pct(_num(r['success_ci95_high']))}]"
               if r["success_ci95_low"] else " (1 seed: no interval)")
         std = f" ± {r['return_std']}" if r["return_std"] else ""
         gap = f"{100 * (paper[3] - success):+.1f}" if paper else ""
         lines.append(
-            f"| {r['scenario']} | {r['algo']} | {r['seeds']} ({r['seed_list']}) | {int(r['env_steps']):,} "
+            f"| {scenario} | {algo} | {r['seeds']} of {planned} ({r['seed_list']}) | {int(r['env_steps']):,} "
             f"| {_pct(success)}{ci} | {_pct(_num(r['success_iqm']))} | {_pct(paper[3]) if paper else '-'} | {gap} "
             f"| {r['tracked_targets']} | {paper[2] if paper else '-'} | {r['mean_return']}{std} "
             f"| {f'{paper[0]} ± {paper[1]}' if paper else '-'} | {_pct(_num(r['reachability_bound']))} |")
@@ -142,9 +157,10 @@ def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], r
         "",
         "## Table 5: ours beside the paper's",
         "",
-        _table5(rows),
+        _table5(rows, profile, references),
         "",
-        "Gap = paper minus ours, in percentage points of success rate. Machine-readable: `table5.csv`.",
+        "Gap = paper minus ours, in percentage points of success rate. Seeds: finished of planned (which). "
+        "Machine-readable (measured rows only): `table5.csv`.",
         "",
         WHY,
         "",

@@ -169,7 +169,8 @@ def test_a_partial_grid_labels_every_row_and_still_shows_what_can_be_won(smoke, 
         shutil.copytree(smoke / "runs" / name, tmp_path / "runs" / name)
     aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
     rows = _rows(tmp_path / "results" / "table5.csv")
-    assert [(r["scenario"], r["algo"], r["seeds"]) for r in rows] == [("3v3", "fmasac", "2"), ("3v3", "mappo", "1")]
+    assert [(r["scenario"], r["algo"], r["seeds"], r["state"]) for r in rows] == [
+        ("3v3", "fmasac", "2", "finished"), ("3v3", "mappo", "1", "finished")]
     report = (tmp_path / "results" / "REPORT.md").read_text()
     assert "| 3v3 | fmasac | 2 of 2 (0 1) |" in report and "| 3v3 | mappo | 1 of 2 (0) |" in report
     assert "| 5v5 | fmasac | 0 of 2 | - | not run yet | | 97.5% |" in report and "| 315.23 ± 1.32 | 100.0% |" in report
@@ -177,6 +178,49 @@ def test_a_partial_grid_labels_every_row_and_still_shows_what_can_be_won(smoke, 
     assert "3 of the grid's 22 runs have finished" in report
     refs = _rows(tmp_path / "results" / "reference_policies.csv")
     assert {(r["scenario"], r["policy"]) for r in refs} >= {("5v5", "oracle"), ("5v5", "greedy")}
+
+
+def _train_to_first_checkpoint(out: Path, entry: GridEntry) -> Path:
+    """A grid run stopped (as if killed) just after its first checkpoint; returns that checkpoint."""
+    from swarmtrack.train import Run
+
+    profile = get_profile("smoke")
+    run = Run.create(run_dir(out, entry), entry_spec(entry, profile))
+    while run.env_steps < profile.train["checkpoint_interval"]:
+        run._iteration()
+    run.evaluate_and_log()
+    checkpoint = run.checkpoint()
+    run.logger.close()
+    return checkpoint
+
+
+def test_a_row_with_no_finished_seed_shows_its_running_seeds_at_their_checkpoint(smoke, tmp_path, capsys):
+    from swarmtrack.experiments.aggregate import CHECKPOINT_EVALS, aggregate
+
+    shutil.copytree(smoke / "runs" / "3v3_mappo_seed0", tmp_path / "runs" / "3v3_mappo_seed0")
+    _train_to_first_checkpoint(tmp_path, GridEntry("3v3", "mappo", 1))  # its row has a finished seed: not counted
+    running = GridEntry("5v5", "mappo", 0)
+    checkpoint = _train_to_first_checkpoint(tmp_path, running)
+    steps = int(checkpoint.name.removeprefix("step_"))
+    aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
+    rows = {(r["scenario"], r["algo"]): r for r in _rows(tmp_path / "results" / "table5.csv")}
+    assert rows["3v3", "mappo"]["seed_list"] == "0" and rows["3v3", "mappo"]["state"] == "finished"
+    row = rows["5v5", "mappo"]
+    assert (row["seeds"], row["seed_list"], row["state"], int(row["env_steps"])) == ("1", "0", "in progress", steps)
+    # the same numbers as `swarmtrack evaluate` of the run folder, which loads its latest checkpoint
+    assert main(["evaluate", str(run_dir(tmp_path, running)), "--out", str(tmp_path / "e.json")]) == 0
+    direct = json.loads((tmp_path / "e.json").read_text())
+    assert float(row["success_rate"]) == pytest.approx(direct["success_rate"], abs=1e-4)
+    assert float(row["mean_return"]) == pytest.approx(direct["mean_return"], abs=0.01)
+    report = (tmp_path / "results" / "REPORT.md").read_text()
+    assert f"| 5v5 | mappo | 1 of 2 (0), in progress | {steps:,} of 1,600 |" in report
+    assert "## Runs in progress" in report and "`5v5_mappo_seed0`" in report
+    # the run folder is left to its training (no eval.json: still resumable), the evaluation is cached
+    assert status(tmp_path, running, get_profile("smoke")) == "partial"
+    cache = tmp_path / CHECKPOINT_EVALS / f"5v5_mappo_seed0_{checkpoint.name}.json"
+    before = cache.stat().st_mtime_ns
+    aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
+    assert cache.stat().st_mtime_ns == before
 
 
 def test_finished_runs_are_skipped_and_pruned(smoke, capsys):
@@ -191,16 +235,9 @@ def test_finished_runs_are_skipped_and_pruned(smoke, capsys):
 
 def test_interrupted_run_resumes_to_the_same_result(smoke, tmp_path):
     """A run killed after its first checkpoint continues from it and ends where the uninterrupted run did."""
-    from swarmtrack.train import Run
-
     profile, entry = get_profile("smoke"), GridEntry("3v3", "fmasac", 1)
     out = tmp_path / "grid"
-    run = Run.create(run_dir(out, entry), entry_spec(entry, profile))
-    while run.env_steps < profile.train["checkpoint_interval"]:
-        run._iteration()
-    run.evaluate_and_log()
-    run.checkpoint()
-    run.logger.close()
+    _train_to_first_checkpoint(out, entry)
     assert status(out, entry, profile) == "partial"
     assert reproduce("smoke", str(out), stage="train", algos=["fmasac"], seeds=[1], scenarios=["3v3"],
                      progress=False) == 0

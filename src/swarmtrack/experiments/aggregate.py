@@ -36,7 +36,8 @@ TABLE5_COLUMNS = ("scenario", "algo", "seeds", "env_steps", "mean_return", "retu
                   "success_rate", "success_ci95_low", "success_ci95_high", "reachability_bound",
                   # beyond the spec's columns: robust and interval statistics, and what made the row
                   "success_iqm", "mean_return_iqm", "return_ci95_low", "return_ci95_high", "seed_list",
-                  "profile", "profile_steps", "train_minutes_per_run", "commit")
+                  "profile", "profile_steps", "train_minutes_per_run", "commit",
+                  "state")  # 'finished', or 'in progress': no seed finished, running ones at their latest checkpoint
 REFERENCE_POLICIES = ("random", "greedy", "oracle")
 
 
@@ -47,14 +48,21 @@ class RunResult:
     eval: dict[str, Any]
     metrics: dict[str, np.ndarray]
     commit: str
+    checkpoint_steps: int | None = None  # set for a run still training, evaluated at that checkpoint
+
+    @property
+    def finished(self) -> bool:
+        return self.checkpoint_steps is None
 
     @property
     def env_steps(self) -> int:
-        return int(self.metrics["env_steps"][-1])
+        return int(self.metrics["env_steps"][-1]) if self.finished else self.checkpoint_steps
 
     @property
     def train_minutes(self) -> float:
-        return float(self.metrics["wall_time"][-1]) / 60
+        """Training wall time up to the evaluated policy (the last metrics row at or before its checkpoint)."""
+        upto = np.flatnonzero(self.metrics["env_steps"] <= self.env_steps)
+        return float(self.metrics["wall_time"][upto[-1] if len(upto) else -1]) / 60
 
 
 def collect(profile: Profile, out: str) -> list[RunResult]:
@@ -66,6 +74,43 @@ def collect(profile: Profile, out: str) -> list[RunResult]:
             continue
         found.append(RunResult(entry, folder, json.loads((folder / "eval.json").read_text()), read_metrics(folder),
                                run_commits(folder)))
+    return found
+
+
+CHECKPOINT_EVALS = "checkpoint_evals"  # OUT/checkpoint_evals/<run>_step_<N>.json
+
+
+def collect_in_progress(profile: Profile, out: str, finished: list[RunResult]) -> list[RunResult]:
+    """The running seeds of each row of the paper's grid that has no finished seed yet, evaluated like a
+    finished run (greedy, the same 100 held-out episodes) at their latest checkpoint: what a grid still
+    training can already show, labelled as such. Each evaluation is cached by checkpoint under
+    OUT/checkpoint_evals/, outside the run folders, which belong to the training (an eval.json there
+    would mark the run done)."""
+    from ..eval import EVAL_SEED
+    from ..io import atomic_write_json
+    from ..train.checkpoint import latest_checkpoint
+    from .grid import heldout_evaluation
+
+    have = {(r.entry.scenario, r.entry.algo) for r in finished}
+    found = []
+    for entry in profile.entries():
+        if entry.is_spawn_variant or (entry.scenario, entry.algo) in have or status(out, entry, profile) != "partial":
+            continue
+        folder = run_dir(out, entry)
+        checkpoint = latest_checkpoint(folder)
+        if checkpoint is None:
+            continue
+        cache = Path(out) / CHECKPOINT_EVALS / f"{entry.name}_{checkpoint.name}.json"
+        if cache.exists():
+            result = json.loads(cache.read_text())
+        else:
+            try:
+                result, _ = heldout_evaluation(folder, EVAL_SEED, checkpoint=checkpoint)
+            except (OSError, ValueError):  # the training pruned that checkpoint meanwhile: next time
+                continue
+            atomic_write_json(cache, result)
+        steps = int(checkpoint.name.removeprefix("step_"))
+        found.append(RunResult(entry, folder, result, read_metrics(folder), run_commits(folder), steps))
     return found
 
 
@@ -122,6 +167,7 @@ def table5_rows(runs: list[RunResult], profile: Profile) -> list[dict[str, str]]
             "profile_steps": str(profile.total_steps),
             "train_minutes_per_run": _fmt(np.mean([r.train_minutes for r in group]), 1),
             "commit": " ".join(sorted({short_commit(r.commit) for r in group})),
+            "state": "finished" if all(r.finished for r in group) else "in progress",
         })
     return rows
 
@@ -216,7 +262,9 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     if not runs:
         raise ValueError(f"no finished runs of profile {profile.name!r} in {Path(out) / 'runs'} yet")
     per_run = run_rows(runs)
-    table = table5_rows(runs, profile)
+    in_progress = collect_in_progress(profile, out, runs)
+    order = {e.name: i for i, e in enumerate(profile.entries())}
+    table = table5_rows(sorted(runs + in_progress, key=lambda r: order[r.entry.name]), profile)
     written = [write_csv(results_dir / "table5.csv", table, TABLE5_COLUMNS),
                write_csv(results_dir / "runs.csv", per_run, per_run[0].keys())]
     # every scenario of the profile, run or not: what can be won there is known before any learner ran
@@ -231,8 +279,10 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     written += figures.grid_figures(grouped, references, spawn, results_dir)
     if pretrained:
         written += export_all(grouped, Path(pretrained))
-    written.append(report.write_report(profile, out, runs, table, references, spawn, results_dir, written))
+    written.append(report.write_report(profile, out, runs, table, references, spawn, results_dir, written,
+                                       in_progress))
     return written
 
 
-__all__ = ["ABLATIONS", "LEARNERS", "PAPER_TABLE5", "TABLE5_COLUMNS", "aggregate", "collect", "representative"]
+__all__ = ["ABLATIONS", "LEARNERS", "PAPER_TABLE5", "TABLE5_COLUMNS", "aggregate", "collect", "collect_in_progress",
+           "representative"]

@@ -31,6 +31,7 @@ def _draw(ax, group, key: str, label: str, color: str) -> None:
             marker="o" if len(x) < 4 else None, ms=3)  # a marker, so a curve of one point still shows
     if len(group) > 1:
         ax.fill_between(x, low, high, color=color, alpha=0.2, lw=0)
+    ax.set_xlim(left=0)  # training starts at 0; also keeps a one-point curve's axis from collapsing
 
 
 def _style(ax, title: str, ylabel: str) -> None:

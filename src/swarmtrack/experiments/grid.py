@@ -112,21 +112,30 @@ def prune(folder: Path) -> None:
     (final / BUFFER_FILE).unlink(missing_ok=True)
 
 
+def heldout_evaluation(folder: Path, seed: int, episodes: int = EVAL_EPISODES, checkpoint: Path | None = None):
+    """(eval.json's record, the episode metrics) of a run's greedy policy at its latest checkpoint (or at
+    ``checkpoint``); writes nothing."""
+    from ..eval.evaluate import evaluate_metrics
+    from ..io import provenance
+    from ..train import load_trained_policy
+
+    spec, policy = load_trained_policy(folder, deterministic=True, seed=0, checkpoint=checkpoint)
+    result, metrics = evaluate_metrics(policy, spec.env_config, scenario=spec.scenario,
+                                       overrides=spec.env_overrides, policy_name=str(folder),
+                                       episodes=episodes, seed=seed)
+    result["provenance"] = provenance()
+    return result, metrics
+
+
 def evaluate_run(folder: Path, seed: int, episodes: int = EVAL_EPISODES) -> dict[str, Any]:
     """The held-out evaluation of a finished run: eval.json and the distance traces, both atomic."""
     import io
 
     import numpy as np
 
-    from ..eval.evaluate import evaluate_metrics
-    from ..io import atomic_write_bytes, atomic_write_json, provenance
-    from ..train import load_trained_policy
+    from ..io import atomic_write_bytes, atomic_write_json
 
-    spec, policy = load_trained_policy(folder, deterministic=True, seed=0)
-    result, metrics = evaluate_metrics(policy, spec.env_config, scenario=spec.scenario,
-                                       overrides=spec.env_overrides, policy_name=str(folder),
-                                       episodes=episodes, seed=seed)
-    result["provenance"] = provenance()
+    result, metrics = heldout_evaluation(folder, seed, episodes)
     buf = io.BytesIO()
     np.savez_compressed(buf, **metrics.traces())
     atomic_write_bytes(folder / TRACES_FILE, buf.getvalue())

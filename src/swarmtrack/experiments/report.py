@@ -63,8 +63,11 @@ def _table5(rows: list[dict[str, str]], profile: Profile, references: list[dict[
               if r["success_ci95_low"] else " (1 seed: no interval)")
         std = f" ± {r['return_std']}" if r["return_std"] else ""
         gap = f"{100 * (paper[3] - success):+.1f}" if paper else ""
+        running = r["state"] != "finished"
+        steps = f"{int(r['env_steps']):,}" + (f" of {int(r['profile_steps']):,}" if running else "")
         lines.append(
-            f"| {scenario} | {algo} | {r['seeds']} of {planned} ({r['seed_list']}) | {int(r['env_steps']):,} "
+            f"| {scenario} | {algo} | {r['seeds']} of {planned} ({r['seed_list']}){', in progress' if running else ''} "
+            f"| {steps} "
             f"| {_pct(success)}{ci} | {_pct(_num(r['success_iqm']))} | {_pct(paper[3]) if paper else '-'} | {gap} "
             f"| {r['tracked_targets']} | {paper[2] if paper else '-'} | {r['mean_return']}{std} "
             f"| {f'{paper[0]} ± {paper[1]}' if paper else '-'} | {_pct(_num(r['reachability_bound']))} |")
@@ -106,9 +109,16 @@ def _spawn(spawn: list[dict[str, Any]]) -> str:
                        f"{r['tracked_targets']:.2f}", r["mean_return"], _pct(r["reachability_bound"])] for r in spawn])
 
 
+def _run_cells(runs) -> list[list[Any]]:
+    return [[f"`{r.entry.name}`", r.entry.seed, f"{r.env_steps:,}", f"{r.eval['success_rate']:.3f}",
+             f"{r.eval['tracked_targets']:.2f}", f"{r.eval['mean_return']:.1f}", f"{r.train_minutes:.1f}",
+             short_commit(r.commit)] for r in runs]
+
+
 def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], references, spawn, results: Path,
-                 written: list[Path]) -> Path:
-    """``rows`` are table5.csv's rows as written (strings)."""
+                 written: list[Path], in_progress=()) -> Path:
+    """``rows`` are table5.csv's rows as written (strings); ``in_progress`` the runs behind its rows that
+    are still training, evaluated at their latest checkpoint."""
     expected = profile.entries()
     machines = sorted({f"{r.eval.get('provenance', {}).get('machine', {}).get('cpu')} "
                        f"({r.eval.get('provenance', {}).get('machine', {}).get('cores')} cores)" for r in runs})
@@ -160,6 +170,8 @@ def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], r
         _table5(rows, profile, references),
         "",
         "Gap = paper minus ours, in percentage points of success rate. Seeds: finished of planned (which). "
+        "A row *in progress* has no finished seed yet: its running seeds are evaluated the same way at their "
+        "latest checkpoint, and its env steps say how far they are (`state` in table5.csv). "
         "Machine-readable (measured rows only): `table5.csv`.",
         "",
         WHY,
@@ -178,10 +190,13 @@ def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], r
     parts += ["", "## Every finished run", "",
               "From `runs.csv`: the held-out evaluation of each run's final policy.", "",
               _markdown(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
-                         "training minutes", "commit"],
-                        [[f"`{r.entry.name}`", r.entry.seed, f"{r.env_steps:,}", f"{r.eval['success_rate']:.3f}",
-                          f"{r.eval['tracked_targets']:.2f}", f"{r.eval['mean_return']:.1f}", f"{r.train_minutes:.1f}",
-                          short_commit(r.commit)] for r in runs])]
+                         "training minutes", "commit"], _run_cells(runs))]
+    if in_progress:
+        parts += ["", "## Runs in progress", "",
+                  "Evaluated at their latest checkpoint on the same held-out episodes (cached in "
+                  "`checkpoint_evals/` of the grid); they count in Table 5 only for rows with no finished seed.",
+                  "", _markdown(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
+                                 "training minutes", "commit"], _run_cells(in_progress))]
     parts += ["", "## Pretrained policies", "",
               "The exported folder `<learner>_<scenario>/` (beside the grid's `runs/`, or where `--pretrained` "
               "says) holds the final policy of the median seed of each FMASAC and MAPPO row, checked on 100 new "

@@ -202,7 +202,7 @@ def test_a_row_with_no_finished_seed_shows_its_running_seeds_at_their_checkpoint
     running = GridEntry("5v5", "mappo", 0)
     checkpoint = _train_to_first_checkpoint(tmp_path, running)
     steps = int(checkpoint.name.removeprefix("step_"))
-    aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
+    aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"), pretrained=str(tmp_path / "pre"))
     rows = {(r["scenario"], r["algo"]): r for r in _rows(tmp_path / "results" / "table5.csv")}
     assert rows["3v3", "mappo"]["seed_list"] == "0" and rows["3v3", "mappo"]["state"] == "finished"
     row = rows["5v5", "mappo"]
@@ -215,6 +215,13 @@ def test_a_row_with_no_finished_seed_shows_its_running_seeds_at_their_checkpoint
     report = (tmp_path / "results" / "REPORT.md").read_text()
     assert f"| 5v5 | mappo | 1 of 2 (0), in progress | {steps:,} of 1,600 |" in report
     assert "## Runs in progress" in report and "`5v5_mappo_seed0`" in report
+    # its policy is exported too, labelled, and evaluates to the row's numbers
+    check = {c["policy"]: c for c in json.loads((tmp_path / "pre" / "checks.json").read_text())}["mappo_5v5"]
+    assert (check["state"], check["env_steps"], check["table_success"]) == ("in progress", steps,
+                                                                           direct["success_rate"])
+    assert f"| {steps:,} (in progress) |" in (tmp_path / "pre" / "README.md").read_text()
+    assert main(["evaluate", str(tmp_path / "pre" / "mappo_5v5"), "--out", str(tmp_path / "p.json")]) == 0
+    assert json.loads((tmp_path / "p.json").read_text())["per_episode"] == direct["per_episode"]
     # the run folder is left to its training (no eval.json: still resumable), the evaluation is cached
     assert status(tmp_path, running, get_profile("smoke")) == "partial"
     cache = tmp_path / CHECKPOINT_EVALS / f"5v5_mappo_seed0_{checkpoint.name}.json"

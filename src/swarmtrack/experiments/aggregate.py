@@ -277,8 +277,8 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     archive_runs(runs, results_dir / "grid")
     written.append(results_dir / "grid")
     written += figures.grid_figures(grouped, references, spawn, results_dir)
-    if pretrained:
-        written += export_all(grouped, Path(pretrained))
+    if pretrained:  # a row still in progress gets its policy too, labelled as such
+        written += export_all(table_runs(runs + in_progress), Path(pretrained))
     written.append(report.write_report(profile, out, runs, table, references, spawn, results_dir, written,
                                        in_progress))
     return written

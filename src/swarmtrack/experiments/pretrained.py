@@ -1,4 +1,4 @@
-"""pretrained/: the policy of a finished run as a small folder that ``swarmtrack evaluate`` loads.
+"""pretrained/: the policy of a grid run as a small folder that ``swarmtrack evaluate`` loads.
 
 An exported folder is a run folder cut to what acting needs: config.yaml, the final checkpoint's
 state.pt (networks and optimiser state, about 1 MB for 3v3; no replay buffer), metrics.csv and the
@@ -20,19 +20,31 @@ CHECK_SEED = 777  # new episodes for the check; the table's are evaluation seed 
 PRETRAINED_ALGOS = ("fmasac", "mappo")  # the paper's learner, and the strongest baseline here
 
 
-def export_policy(run_folder: Path, dest: Path) -> Path:
-    """Copy what acting needs from a finished run into ``dest`` (replacing it whole, atomically)."""
+def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
+                  evaluation: dict[str, Any] | None = None) -> Path:
+    """Copy what acting needs from a finished run into ``dest`` (replacing it whole, atomically).
+
+    For a run still training, ``checkpoint`` and its held-out ``evaluation`` say which policy to take;
+    its metrics.csv is cut at that checkpoint."""
     from ..train.checkpoint import STATE_FILE, latest_checkpoint
 
-    ckpt = latest_checkpoint(run_folder)
-    if ckpt is None or not (run_folder / "eval.json").exists():
+    ckpt = checkpoint or latest_checkpoint(run_folder)
+    if ckpt is None or (evaluation is None and not (run_folder / "eval.json").exists()):
         raise ValueError(f"{run_folder} is not a finished, evaluated run")
     dest = Path(dest)
     tmp = dest.parent / f".{dest.name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     (tmp / "checkpoints" / ckpt.name).mkdir(parents=True)
-    for name in ("config.yaml", "metrics.csv", "eval.json"):
-        shutil.copy2(run_folder / name, tmp / name)
+    shutil.copy2(run_folder / "config.yaml", tmp / "config.yaml")
+    if evaluation is None:
+        shutil.copy2(run_folder / "metrics.csv", tmp / "metrics.csv")
+        shutil.copy2(run_folder / "eval.json", tmp / "eval.json")
+    else:
+        steps = int(ckpt.name.removeprefix("step_"))
+        header, *rows = (run_folder / "metrics.csv").read_text().splitlines(keepends=True)
+        kept = [row for row in rows if float(row.split(",", 1)[0]) <= steps]
+        (tmp / "metrics.csv").write_text(header + "".join(kept))
+        (tmp / "eval.json").write_text(json.dumps(evaluation, indent=1) + "\n")
     shutil.copy2(ckpt / STATE_FILE, tmp / "checkpoints" / ckpt.name / STATE_FILE)
     (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
     old = dest.parent / f".{dest.name}.old"
@@ -73,19 +85,28 @@ def export_all(grouped, dest_root: Path) -> list[Path]:
         if algo not in PRETRAINED_ALGOS:
             continue
         run = representative(group)
-        folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}")
-        checks.append({**check_policy(folder), "seeds_in_row": len(group), "env_steps": run.env_steps})
+        if run.finished:
+            folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}")
+        else:
+            folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}",
+                                   run.folder / "checkpoints" / f"step_{run.checkpoint_steps:09d}", run.eval)
+        checks.append({**check_policy(folder), "seeds_in_row": len(group), "env_steps": run.env_steps,
+                       "state": "finished" if run.finished else "in progress"})
         written.append(folder)
     if checks:
         lines = ["# Pretrained policies", "",
                  "Each folder is the final policy of the median seed of its row of `results/table5.csv`, made by "
-                 "`swarmtrack reproduce ... --stage aggregate`. Evaluate one with "
+                 "`swarmtrack reproduce ... --stage aggregate`; for a row still *in progress* (no seed has "
+                 "finished its budget), the policy of the checkpoint that row was evaluated at, replaced once a "
+                 "seed finishes. Evaluate one with "
                  "`swarmtrack evaluate pretrained/fmasac_3v3 --out eval.json --violins figure9.png` "
                  "(greedy, 100 held-out episodes, evaluation seed 12345 unless `--seed`).", "",
                  "| policy | scenario | training seed | env steps | success, table's episodes (seed 12345) "
                  f"| success, new episodes (seed {CHECK_SEED}) | tracked targets (table / new) "
                  "| mean return (table / new) |", "|---|---|---|---|---|---|---|---|"]
-        lines += [f"| `{c['policy']}` | {c['scenario']} | {c['seed']} | {c['env_steps']:,} | {c['table_success']:.3f} "
+        lines += [f"| `{c['policy']}` | {c['scenario']} | {c['seed']} "
+                  f"| {c['env_steps']:,}{' (in progress)' if c['state'] != 'finished' else ''} "
+                  f"| {c['table_success']:.3f} "
                   f"| {c['new_success']:.3f} | {c['table_tracked']:.2f} / {c['new_tracked']:.2f} "
                   f"| {c['table_return']:.1f} / {c['new_return']:.1f} |" for c in checks]
         written.append(atomic_write_bytes(dest_root / "README.md", ("\n".join(lines) + "\n").encode()))

@@ -1,6 +1,10 @@
-"""Small helpers the learner tests share."""
+"""Small helpers the tests share."""
 
 from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
 
 import torch
 
@@ -23,3 +27,14 @@ def params(module: torch.nn.Module) -> list[torch.Tensor]:
 
 def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
     return all(torch.equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+HOLD_LOCK = ("import sys, time; from swarmtrack.train.loop import lock_run_dir; "
+             "held = lock_run_dir(sys.argv[1]); print('held', flush=True); time.sleep(300)")
+
+
+def hold_run_lock(folder: Path) -> subprocess.Popen:
+    """Another process that holds a run folder's lock, as one training it would, until killed."""
+    proc = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(folder)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "held"
+    return proc

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import hold_run_lock
 
 from swarmtrack.cli import main
 from swarmtrack.env.config import SCENARIOS
@@ -190,7 +191,7 @@ def _train_to_first_checkpoint(out: Path, entry: GridEntry) -> Path:
         run._iteration()
     run.evaluate_and_log()
     checkpoint = run.checkpoint()
-    run.logger.close()
+    run.close()  # as the end of a killed process would: the folder is free to resume
     return checkpoint
 
 
@@ -228,6 +229,24 @@ def test_a_row_with_no_finished_seed_shows_its_running_seeds_at_their_checkpoint
     before = cache.stat().st_mtime_ns
     aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
     assert cache.stat().st_mtime_ns == before
+
+
+def test_a_run_another_process_is_training_is_skipped_and_left_alone(tmp_path, capsys):
+    """Two invocations on one grid (or two machines on shared storage) never train the same folder."""
+    entry = GridEntry("3v3", "mappo", 0)
+    folder = run_dir(tmp_path, entry)
+    folder.mkdir(parents=True)
+    holder = hold_run_lock(folder)
+    try:
+        assert reproduce("smoke", str(tmp_path), stage="train", algos=["mappo"], scenarios=["3v3"], seeds=[0],
+                         workers=1, progress=False) == 0
+    finally:
+        holder.kill()
+        holder.wait()
+    assert f"skipped {entry.name}: {folder} is being trained by another process (pid {holder.pid})" in (
+        capsys.readouterr().err)
+    assert sorted(p.name for p in folder.iterdir()) == [".lock"]
+    assert status(tmp_path, entry, get_profile("smoke")) == "new"
 
 
 def test_finished_runs_are_skipped_and_pruned(smoke, capsys):

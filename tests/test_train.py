@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from helpers import hold_run_lock
 
 from swarmtrack.algos import ALGOS
 from swarmtrack.cli import main
 from swarmtrack.env.config import PARAMETERS as ENV_PARAMETERS
 from swarmtrack.train import Run, RunSpec, TrainConfig, load_trained_policy
 from swarmtrack.train.checkpoint import latest_checkpoint, load_state
+from swarmtrack.train.loop import RunBusyError
 
 # A tiny run: 1 UAV, 1 target, 10-step episodes, 2 episodes per rollout, updates from the 4th episode.
 TINY = {"n_uavs": 1, "n_targets": 1, "map_size": 800.0, "episode_limit": 10, "success_steps": 5,
@@ -150,6 +152,34 @@ def test_kill_9_at_any_moment_leaves_a_loadable_checkpoint(tmp_path):
     assert steps == sorted(set(steps)) and steps[-1] == 2400
     assert load_state(latest_checkpoint(out))["env_steps"] == 2400
     assert not list((out / "checkpoints").glob(".*.tmp"))
+
+
+def test_a_run_folder_is_trained_by_one_process_at_a_time(tmp_path, capsys):
+    """While another process holds a run, resuming it is refused with one line naming that process, and
+    nothing in the folder changes; the lock dies with its holder (SIGKILL too), so it never blocks a
+    later resume."""
+    folder = tmp_path / "r"
+    run = Run.create(folder, tiny_spec(120))
+    while run.env_steps < 40:
+        run._iteration()
+    run.evaluate_and_log()
+    run.checkpoint()
+    run.close()
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file() and p.name != ".lock"}
+    holder = hold_run_lock(folder)
+    try:
+        with pytest.raises(RunBusyError, match=f"being trained by another process \\(pid {holder.pid}\\)"):
+            Run.resume(folder)
+        assert main(["train", "--resume", str(folder), "--no-progress"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"pid {holder.pid}" in err[0]
+        assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file() and p.name != ".lock"} == before
+    finally:
+        holder.send_signal(signal.SIGKILL)
+        holder.wait()
+    resumed = Run.resume(folder)  # the holder is gone, and so is its lock
+    resumed.train(progress=False)
+    assert resumed.env_steps == 120
 
 
 def test_trained_policy_loads_and_acts(tmp_path):

@@ -78,17 +78,20 @@ def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> d
     torch.set_num_threads(threads)
     from ..eval import EVAL_SEED
     from ..train import Run
+    from ..train.loop import RunBusyError
 
     folder = run_dir(out, entry)
     state = status(out, entry, profile)
     start = time.perf_counter()
     if state != "done":
-        run = Run.create(folder, entry_spec(entry, profile)) if state == "new" else Run.resume(folder)
+        try:
+            run = Run.create(folder, entry_spec(entry, profile)) if state == "new" else Run.resume(folder)
+        except RunBusyError as busy:  # another invocation (or machine) has it: leave it to that one
+            return {"name": entry.name, "status": "busy", "reason": str(busy)}
         if run.env_steps < run.spec.train.total_steps:
             run.train(progress=False)
-        else:  # trained to the end, killed before the evaluation
-            run.logger.close()
-        evaluate_run(folder, seed=EVAL_SEED)
+        evaluate_run(folder, seed=EVAL_SEED)  # still holding the folder: nobody resumes it meanwhile
+        run.close()
     prune(folder)
     result = json.loads((folder / "eval.json").read_text())
     return {"name": entry.name, "status": state, "seconds": time.perf_counter() - start,

@@ -75,6 +75,8 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
         if error is not None:
             failures.append((entry, error))
             msg = f"FAILED {entry.name}: {type(error).__name__}: {error}"
+        elif result["status"] == "busy":
+            msg = f"skipped {entry.name}: {result['reason']}"
         else:
             finished.append(entry.name)
             msg = (f"done {entry.name}: success_rate {result['success_rate']:.3f}, mean_return "

@@ -59,3 +59,4 @@ class RunLogger:
         if self.tb is not None:
             self.tb.flush()
             self.tb.close()
+            self.tb = None  # closing twice is harmless

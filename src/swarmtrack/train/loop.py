@@ -10,6 +10,7 @@ continues where the killed one stood.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,37 @@ from .rollout import collect_episodes
 VALIDATION_SEED = 54321  # evaluations during training; final held-out evaluations use EVAL_SEED
 TRAIN_WINDOW = 80  # episodes in the training success window (the paper's)
 RESUMES_FILE = "resumes.jsonl"
+LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it when that process dies
+
+
+class RunBusyError(ValueError):
+    """Another live process is training this run folder."""
+
+
+def lock_run_dir(run_dir: Path):
+    """Hold RUN_DIR/.lock for the life of this process (or until the returned file is closed), so that a
+    second process cannot train the same folder at once and interleave its checkpoints and metrics.
+
+    A POSIX record lock: it is per process (the same process may reopen its own run) and released by the
+    OS however the holder ends, SIGKILL included, so a stale lock never blocks a resume."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no guard
+        return None
+    handle = open(Path(run_dir) / LOCK_FILE, "a+")  # noqa: SIM115 (held open: the lock lives as long as it)
+    try:
+        fcntl.lockf(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip() or "?"
+        handle.close()
+        raise RunBusyError(f"{run_dir} is being trained by another process (pid {holder}); "
+                           "wait for it or stop it first") from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"{os.getpid()}\n")
+    handle.flush()
+    return handle
 
 
 @dataclass
@@ -119,6 +151,7 @@ class Run:
         self.last_losses: dict[str, float] = {}
         self.next_eval = tc.eval_interval
         self.next_checkpoint = tc.checkpoint_interval
+        self.lock = None  # RUN_DIR/.lock, held while this process trains the folder
 
     # ------------------------------------------------------------------ create / resume
     @classmethod
@@ -127,15 +160,20 @@ class Run:
         if (run_dir / "config.yaml").exists() or (run_dir / "checkpoints").exists():
             raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
         run_dir.mkdir(parents=True, exist_ok=True)
+        lock = lock_run_dir(run_dir)
+        if (run_dir / "config.yaml").exists():  # another process created it between the check and the lock
+            raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
         atomic_write_bytes(run_dir / "config.yaml", spec.to_yaml().encode())
         run = cls(run_dir, spec)
-        run.logger = RunLogger(run_dir)
+        run.lock, run.logger = lock, RunLogger(run_dir)
         return run
 
     @classmethod
     def resume(cls, run_dir: Path) -> Run:
         spec = RunSpec.load(run_dir)
+        lock = lock_run_dir(run_dir)
         run = cls(run_dir, spec)
+        run.lock = lock
         ckpt = latest_checkpoint(run_dir)
         if ckpt is None:  # killed before the first checkpoint: start over in the same folder
             run.logger = RunLogger(run_dir, resume_steps=0)
@@ -144,6 +182,13 @@ class Run:
         run.logger = RunLogger(run_dir, resume_steps=run.env_steps)
         run.record_resume()
         return run
+
+    def close(self) -> None:
+        """Close the logs and let another process take the folder (as the end of this process would)."""
+        self.logger.close()
+        if self.lock is not None:
+            self.lock.close()
+            self.lock = None
 
     def record_resume(self) -> None:
         """Append (time, step, commit) to resumes.jsonl: config.yaml names the commit that started the

@@ -223,12 +223,24 @@ def test_a_row_with_no_finished_seed_shows_its_running_seeds_at_their_checkpoint
     assert f"| {steps:,} (in progress) |" in (tmp_path / "pre" / "README.md").read_text()
     assert main(["evaluate", str(tmp_path / "pre" / "mappo_5v5"), "--out", str(tmp_path / "p.json")]) == 0
     assert json.loads((tmp_path / "p.json").read_text())["per_episode"] == direct["per_episode"]
+    archived = tmp_path / "results" / "grid" / "5v5_mappo_seed0"
+    assert sorted(p.name for p in archived.iterdir()) == ["checkpoint_eval.json", "config.yaml", "metrics.csv"]
+    assert json.loads((archived / "checkpoint_eval.json").read_text())["per_episode"] == direct["per_episode"]
     # the run folder is left to its training (no eval.json: still resumable), the evaluation is cached
     assert status(tmp_path, running, get_profile("smoke")) == "partial"
     cache = tmp_path / CHECKPOINT_EVALS / f"5v5_mappo_seed0_{checkpoint.name}.json"
     before = cache.stat().st_mtime_ns
     aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
     assert cache.stat().st_mtime_ns == before
+    # once it finishes, the row is the finished run's, everywhere
+    assert reproduce("smoke", str(tmp_path), stage="train", algos=["mappo"], scenarios=["5v5"], seeds=[0],
+                     workers=1, progress=False) == 0
+    aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"), pretrained=str(tmp_path / "pre"))
+    row = {(r["scenario"], r["algo"]): r for r in _rows(tmp_path / "results" / "table5.csv")}["5v5", "mappo"]
+    assert row["state"] == "finished" and int(row["env_steps"]) >= 1600
+    assert sorted(p.name for p in archived.iterdir()) == ["config.yaml", "eval.json", "metrics.csv"]
+    check = {c["policy"]: c for c in json.loads((tmp_path / "pre" / "checks.json").read_text())}["mappo_5v5"]
+    assert check["state"] == "finished" and "(in progress)" not in (tmp_path / "pre" / "README.md").read_text()
 
 
 def test_a_run_another_process_is_training_is_skipped_and_left_alone(tmp_path, capsys):

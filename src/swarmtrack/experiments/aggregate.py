@@ -181,16 +181,28 @@ def run_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
              "train_minutes": round(r.train_minutes, 1), "commit": short_commit(r.commit)} for r in runs]
 
 
-RUN_RECORDS = ("config.yaml", "metrics.csv", "eval.json")
+RUN_RECORDS = ("config.yaml", "metrics.csv")  # and the held-out evaluation
+
+
+CHECKPOINT_EVAL_RECORD = "checkpoint_eval.json"  # an in-progress run's archived evaluation, in place of eval.json
 
 
 def archive_runs(runs: list[RunResult], dest: Path) -> list[Path]:
     """Copy each run's small records (config, learning curve, held-out evaluation) beside the table, so
-    the committed results keep what every number came from; checkpoints and traces stay in the grid."""
+    the committed results keep what every number came from; checkpoints and traces stay in the grid.
+    A run still in progress leaves its checkpoint's evaluation as checkpoint_eval.json, removed once
+    the run has finished and has an eval.json."""
     written = []
     for r in runs:
+        folder = dest / r.entry.name
         for name in RUN_RECORDS:
-            written.append(atomic_write_bytes(dest / r.entry.name / name, (r.folder / name).read_bytes()))
+            written.append(atomic_write_bytes(folder / name, (r.folder / name).read_bytes()))
+        if r.finished:
+            written.append(atomic_write_bytes(folder / "eval.json", (r.folder / "eval.json").read_bytes()))
+            (folder / CHECKPOINT_EVAL_RECORD).unlink(missing_ok=True)
+        else:
+            written.append(atomic_write_bytes(folder / CHECKPOINT_EVAL_RECORD,
+                                              (json.dumps(r.eval, indent=1) + "\n").encode()))
     return written
 
 
@@ -274,7 +286,7 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     if spawn:
         written.append(write_csv(results_dir / "spawn_fraction.csv", spawn, spawn[0].keys()))
     grouped = table_runs(runs)
-    archive_runs(runs, results_dir / "grid")
+    archive_runs(runs + in_progress, results_dir / "grid")
     written.append(results_dir / "grid")
     written += figures.grid_figures(grouped, references, spawn, results_dir)
     if pretrained:  # a row still in progress gets its policy too, labelled as such

@@ -232,6 +232,18 @@ def test_a_row_with_no_finished_seed_shows_its_running_seeds_at_their_checkpoint
     before = cache.stat().st_mtime_ns
     aggregate(get_profile("smoke"), str(tmp_path), str(tmp_path / "results"))
     assert cache.stat().st_mtime_ns == before
+    # --stage status reads where each run stands and writes nothing
+    files = sorted(tmp_path.rglob("*"))
+    capsys.readouterr()
+    assert main(["reproduce", "--profile", "smoke", "--out", str(tmp_path), "--stage", "status"]) == 0
+    shown = capsys.readouterr().out.splitlines()
+    assert shown[0].endswith("22 runs in " + str(tmp_path / "runs") + ": 1 finished, 2 in progress, 19 not started")
+    by_run = {line.split()[0]: line.split(None, 1)[1] for line in shown[1:]}
+    assert by_run["5v5_mappo_seed0"] == f"in progress  {steps:,} of 1,600 steps ({100 * steps / 1600:.0f}%)"
+    mappo = json.loads((tmp_path / "runs" / "3v3_mappo_seed0" / "eval.json").read_text())
+    assert by_run["3v3_mappo_seed0"] == (f"finished     held-out success {mappo['success_rate']:.3f}, "
+                                         f"mean return {mappo['mean_return']:.1f}")
+    assert by_run["5v5_fmasac_seed1"] == "not started" and sorted(tmp_path.rglob("*")) == files
     # once it finishes, the row is the finished run's, everywhere
     assert reproduce("smoke", str(tmp_path), stage="train", algos=["mappo"], scenarios=["5v5"], seeds=[0],
                      workers=1, progress=False) == 0

@@ -247,6 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bench)
 
     from .experiments.profiles import PROFILES
+    from .experiments.reproduce import STAGES
 
     p = sub.add_parser("reproduce", help="the paper's experiments: train a grid, then table5.csv, figures, REPORT.md")
     p.add_argument("--profile", required=True, choices=tuple(PROFILES),
@@ -259,8 +260,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", default=None, help="where table5.csv, figures and REPORT.md go (default OUT/results)")
     p.add_argument("--pretrained", default=None,
                    help="where the median seed's policy of each FMASAC and MAPPO row goes (default OUT/pretrained)")
-    p.add_argument("--stage", choices=("all", "train", "aggregate"), default="all",
-                   help="train the grid, aggregate what has finished, or both (default)")
+    p.add_argument("--stage", choices=STAGES, default="all",
+                   help="train the grid, aggregate what has finished, both (default), or show where each run stands")
     p.add_argument("--scenarios", nargs="+", default=None, help="only these scenarios of the grid")
     p.add_argument("--algos", nargs="+", default=None, help="only these learners of the grid")
     p.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds of the grid")

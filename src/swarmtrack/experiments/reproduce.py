@@ -19,7 +19,7 @@ from .backends import BACKENDS, run_local, run_ray
 from .grid import prune, run_dir, status, steps_done
 from .profiles import GridEntry, get_profile
 
-STAGES = ("all", "train", "aggregate")
+STAGES = ("all", "train", "aggregate", "status")
 
 
 def select(entries: list[GridEntry], scenarios=None, algos=None, seeds=None) -> list[GridEntry]:
@@ -94,6 +94,32 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
     return failures
 
 
+def grid_status(entries: list[GridEntry], profile, out: str) -> str:
+    """Where each run of the grid stands, read from its folder; writes nothing, so it is safe to call
+    while the grid trains."""
+    import json
+
+    lines, counts = [], {"done": 0, "partial": 0, "new": 0}
+    width = max(len(e.name) for e in entries)
+    for e in entries:
+        state = status(out, e, profile)
+        counts[state] += 1
+        if state == "done":
+            result = json.loads((run_dir(out, e) / "eval.json").read_text())
+            detail = (f"finished     held-out success {result['success_rate']:.3f}, "
+                      f"mean return {result['mean_return']:.1f}")
+        elif state == "partial":
+            steps = steps_done(out, e)
+            detail = (f"in progress  {steps:,} of {profile.total_steps:,} steps "
+                      f"({100 * steps / profile.total_steps:.0f}%)")
+        else:
+            detail = "not started"
+        lines.append(f"{e.name:<{width}}  {detail}")
+    head = (f"reproduce {profile.name}: {len(entries)} runs in {Path(out) / 'runs'}: {counts['done']} finished, "
+            f"{counts['partial']} in progress, {counts['new']} not started")
+    return "\n".join([head, *lines])
+
+
 HISTORY_FILE = "history.jsonl"
 
 
@@ -128,6 +154,9 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
     if address and backend != "ray":
         raise ValueError("--address applies to the ray backend")
     entries = select(profile.entries(), scenarios, algos, seeds)
+    if stage == "status":
+        print(grid_status(entries, profile, out))
+        return 0
     workers = workers or max(1, min(os.cpu_count() or 1, len(entries)))
     record_invocation(out, {"profile": profile_name, "stage": stage, "backend": backend, "workers": workers,
                             "scenarios": scenarios, "algos": algos, "seeds": seeds, "command": command})

@@ -74,9 +74,9 @@ def test_soft_update_by_hand():
         online.weight.fill_(1.0)
         target.weight.fill_(0.0)
     soft_update(target, online, 0.01)
-    assert abs(float(target.weight) - 0.01) < 1e-7  # (1 - 0.01) * 0 + 0.01 * 1 (float32)
+    assert abs(float(target.weight.detach()) - 0.01) < 1e-7  # (1 - 0.01) * 0 + 0.01 * 1 (float32)
     soft_update(target, online, 0.01)
-    assert abs(float(target.weight) - 0.0199) < 1e-7
+    assert abs(float(target.weight.detach()) - 0.0199) < 1e-7
 
 
 def test_same_seed_same_losses_and_checkpoint_round_trip():

@@ -266,9 +266,11 @@ def load_traces(run: RunResult) -> dict[str, np.ndarray]:
 def aggregate(profile: Profile, out: str, results: str, pretrained: str | None = None) -> list[Path]:
     """Write everything under ``results`` (and the exported policies under ``pretrained``, if given);
     returns the paths written."""
+    from ..io import provenance
     from . import figures, report
     from .pretrained import export_all
 
+    here = provenance()  # before anything is written: the outputs themselves would make the tree dirty
     results_dir = Path(results)
     runs = collect(profile, out)
     if not runs:
@@ -292,7 +294,7 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     if pretrained:  # a row still in progress gets its policy too, labelled as such
         written += export_all(table_runs(runs + in_progress), Path(pretrained))
     written.append(report.write_report(profile, out, runs, table, references, spawn, results_dir, written,
-                                       in_progress))
+                                       in_progress, here))
     return written
 
 

@@ -116,9 +116,10 @@ def _run_cells(runs) -> list[list[Any]]:
 
 
 def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], references, spawn, results: Path,
-                 written: list[Path], in_progress=()) -> Path:
+                 written: list[Path], in_progress=(), here: dict[str, Any] | None = None) -> Path:
     """``rows`` are table5.csv's rows as written (strings); ``in_progress`` the runs behind its rows that
-    are still training, evaluated at their latest checkpoint."""
+    are still training, evaluated at their latest checkpoint; ``here`` the aggregation's provenance,
+    taken before it wrote anything (after, its own outputs would mark the tree modified)."""
     expected = profile.entries()
     machines = sorted({f"{r.eval.get('provenance', {}).get('machine', {}).get('cpu')} "
                        f"({r.eval.get('provenance', {}).get('machine', {}).get('cores')} cores)" for r in runs})
@@ -134,7 +135,7 @@ def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], r
                              for variant, algos in missing.items())
     rel = lambda p: os.path.relpath(p, results)  # noqa: E731
     figures = [p for p in written if p.suffix == ".png"]
-    here = provenance()
+    here = here or provenance()
     parts = [
         f"# Reproducing Yue et al. (Drones 2023), section 6: profile `{profile.name}`",
         "",

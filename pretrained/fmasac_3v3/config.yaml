@@ -1,6 +1,6 @@
 algo: fmasac
 scenario: 3v3
-seed: 0
+seed: 1
 env_overrides: {}
 env:
   n_uavs: 3

@@ -1,6 +1,6 @@
 algo: mappo
 scenario: 3v3
-seed: 1
+seed: 2
 env_overrides: {}
 env:
   n_uavs: 3

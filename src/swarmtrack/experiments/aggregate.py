@@ -48,15 +48,17 @@ class RunResult:
     eval: dict[str, Any]
     metrics: dict[str, np.ndarray]
     commit: str
-    checkpoint_steps: int | None = None  # set for a run still training, evaluated at that checkpoint
+    checkpoint: Path | None = None  # set for a run still training: the checkpoint it was evaluated at
 
     @property
     def finished(self) -> bool:
-        return self.checkpoint_steps is None
+        return self.checkpoint is None
 
     @property
     def env_steps(self) -> int:
-        return int(self.metrics["env_steps"][-1]) if self.finished else self.checkpoint_steps
+        from ..train.checkpoint import checkpoint_steps
+
+        return int(self.metrics["env_steps"][-1]) if self.finished else checkpoint_steps(self.checkpoint)
 
     @property
     def train_minutes(self) -> float:
@@ -109,8 +111,7 @@ def collect_in_progress(profile: Profile, out: str, finished: list[RunResult]) -
             except (OSError, ValueError):  # the training pruned that checkpoint meanwhile: next time
                 continue
             atomic_write_json(cache, result)
-        steps = int(checkpoint.name.removeprefix("step_"))
-        found.append(RunResult(entry, folder, result, read_metrics(folder), run_commits(folder), steps))
+        found.append(RunResult(entry, folder, result, read_metrics(folder), run_commits(folder), checkpoint))
     return found
 
 

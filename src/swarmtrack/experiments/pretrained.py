@@ -26,7 +26,7 @@ def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
 
     For a run still training, ``checkpoint`` and its held-out ``evaluation`` say which policy to take;
     its metrics.csv is cut at that checkpoint."""
-    from ..train.checkpoint import STATE_FILE, latest_checkpoint
+    from ..train.checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint
 
     ckpt = checkpoint or latest_checkpoint(run_folder)
     if ckpt is None or (evaluation is None and not (run_folder / "eval.json").exists()):
@@ -40,7 +40,7 @@ def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
         shutil.copy2(run_folder / "metrics.csv", tmp / "metrics.csv")
         shutil.copy2(run_folder / "eval.json", tmp / "eval.json")
     else:
-        steps = int(ckpt.name.removeprefix("step_"))
+        steps = checkpoint_steps(ckpt)
         header, *rows = (run_folder / "metrics.csv").read_text().splitlines(keepends=True)
         kept = [row for row in rows if float(row.split(",", 1)[0]) <= steps]
         (tmp / "metrics.csv").write_text(header + "".join(kept))
@@ -85,11 +85,8 @@ def export_all(grouped, dest_root: Path) -> list[Path]:
         if algo not in PRETRAINED_ALGOS:
             continue
         run = representative(group)
-        if run.finished:
-            folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}")
-        else:
-            folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}",
-                                   run.folder / "checkpoints" / f"step_{run.checkpoint_steps:09d}", run.eval)
+        folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}", run.checkpoint,
+                               None if run.finished else run.eval)
         checks.append({**check_policy(folder), "seeds_in_row": len(group), "env_steps": run.env_steps,
                        "state": "finished" if run.finished else "in progress"})
         written.append(folder)

@@ -7,6 +7,7 @@ rewrites it from whatever runs have finished.
 from __future__ import annotations
 
 import os
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -42,10 +43,7 @@ def _table5(rows: list[dict[str, str]], profile: Profile, references: list[dict[
     which show the paper's numbers and the scenario's reachability bound alone."""
     bounds = {r["scenario"]: r["reachability_bound"] for r in references
               if r["spawn_fraction"] == PRESET_SPAWN_FRACTION}
-    grid: dict[tuple[str, str], int] = {}
-    for e in profile.entries():
-        if not e.is_spawn_variant:
-            grid[e.scenario, e.algo] = grid.get((e.scenario, e.algo), 0) + 1
+    grid = Counter((e.scenario, e.algo) for e in profile.entries() if not e.is_spawn_variant)  # planned seeds
     measured = {(r["scenario"], r["algo"]): r for r in rows}
     lines = ["| scenario | learner | seeds | env steps | success rate [95% CI] | IQM | paper | gap (points) "
              "| tracked targets | paper | mean return ± std over seeds | paper | bound |",

@@ -30,10 +30,18 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+CHECKPOINT_PREFIX = "step_"
+
+
+def checkpoint_steps(checkpoint: Path) -> int:
+    """The environment steps a checkpoint folder was saved at, from its name."""
+    return int(Path(checkpoint).name.removeprefix(CHECKPOINT_PREFIX))
+
+
 def save_checkpoint(run_dir: Path, env_steps: int, state: dict[str, Any], buffer=None, keep: int = 2) -> Path:
     root = Path(run_dir) / "checkpoints"
     root.mkdir(parents=True, exist_ok=True)
-    final = root / f"step_{env_steps:09d}"
+    final = root / f"{CHECKPOINT_PREFIX}{env_steps:09d}"
     tmp = root / f".{final.name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()

@@ -183,11 +183,22 @@ def test_actor_loss_by_hand():
 @pytest.mark.parametrize(("target", "direction"), [(0.0, -1), (2.0, +1)])
 def test_alpha_moves_towards_the_entropy_target(target, direction):
     # entropy of a 5-action policy lies in [0, log 5 = 1.609]: above a target of 0, below a target of 2
-    learner = FMASAC(SPEC, FMASACConfig(target_entropy=target, alpha_lr=1e-2), seed=0)
+    learner = FMASAC(SPEC, FMASACConfig(target_entropy=target, target_entropy_fraction=None, alpha_lr=1e-2), seed=0)
     before = learner.alpha
     for _ in range(5):
         learner.update(random_batch())
     assert (learner.alpha - before) * direction > 0
+
+
+def test_the_default_entropy_target_is_one_a_categorical_policy_can_reach():
+    # the paper's -1 is below every categorical entropy (>= 0), so alpha could only ever fall
+    assert FMASAC(SPEC, FMASACConfig(), seed=0).target_entropy == pytest.approx(0.3 * math.log(5))
+    assert FMASAC(SPEC, FMASACConfig(target_entropy_fraction=None), seed=0).target_entropy == -1.0
+    # a policy sharper than the target (entropy ~0.2 < 0.48 nats) makes alpha rise
+    learner = FMASAC(SPEC, FMASACConfig(alpha_lr=1e-2), seed=0)
+    before = learner.alpha
+    learner.alpha_step(torch.tensor(0.2))
+    assert learner.alpha > before
 
 
 def test_fixed_alpha_never_moves_and_fraction_sets_the_target():

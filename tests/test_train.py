@@ -54,7 +54,7 @@ def test_run_folder_holds_config_metrics_events_checkpoints(tmp_path):
     d = tmp_path / "r"
     cfg = yaml.safe_load((d / "config.yaml").read_text())
     assert cfg["algo"] == "fmasac" and cfg["env"]["n_uavs"] == 1 and cfg["train"]["total_steps"] == 120
-    assert cfg["algo_config"]["actor_lr"] == 1e-4 and cfg["provenance"]["swarmtrack"]
+    assert cfg["algo_config"]["actor_lr"] == 1e-3 and cfg["provenance"]["swarmtrack"]
     rows = read_metrics(d)
     assert [int(r["env_steps"]) for r in rows] == [40, 80, 120]
     assert all(r["success_rate"] != "" and r["losses/critic"] != "" for r in rows[1:])

@@ -20,16 +20,33 @@ class AlgoEntry:
     about: str = ""
 
 
+# The paper's settings as this project first implemented them (Table 4, world-frame inputs), for each
+# learner: what `<algo>-paper` restores over today's defaults. Measured in results/learning_ablation.md.
+PAPER_INPUTS = {"obs_frame": "world"}
+PAPER_SOFT = {**PAPER_INPUTS, "target_entropy_fraction": None, "actor_lr": 1e-4}
+FMASAC_TRAIN = {"updates_per_episode": 1.0, "batch_size": 32}  # ours; TrainConfig holds the paper's
+
 ALGOS: dict[str, AlgoEntry] = {
-    "fmasac": AlgoEntry(FMASAC, FMASACConfig, about="factored multi-agent soft actor-critic (the paper's)"),
-    "fmasac-fixed-alpha": AlgoEntry(FMASAC, FMASACConfig, {"learn_alpha": False},
+    "fmasac": AlgoEntry(FMASAC, FMASACConfig, train_overrides=FMASAC_TRAIN,
+                        about="factored multi-agent soft actor-critic (the paper's method, our settings)"),
+    "fmasac-fixed-alpha": AlgoEntry(FMASAC, FMASACConfig, {"learn_alpha": False}, train_overrides=FMASAC_TRAIN,
                                     about="ablation: the temperature is never updated"),
-    "fmasac-no-ser": AlgoEntry(FMASAC, FMASACConfig, train_overrides={"use_ser": False},
+    "fmasac-no-ser": AlgoEntry(FMASAC, FMASACConfig, train_overrides={**FMASAC_TRAIN, "use_ser": False},
                                about="ablation: SER weight kappa = 0 throughout training"),
     "masac": AlgoEntry(MASAC, MASACConfig, about="per-agent centralised soft critics, no mixer (paper 3.2)"),
     "maddpg": AlgoEntry(MADDPG, MADDPGConfig, about="centralised critics, straight-through Gumbel-softmax actors"),
     "mappo": AlgoEntry(MAPPO, MAPPOConfig, train_overrides={"num_envs": 16},
                        about="on-policy: clipped surrogate, GAE, centralised V(s); 16 fresh episodes a batch"),
+    # the paper's settings, one flag away
+    "fmasac-paper": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT, about="FMASAC with the paper's Table 4 settings"),
+    "fmasac-paper-fixed-alpha": AlgoEntry(FMASAC, FMASACConfig, {**PAPER_SOFT, "learn_alpha": False},
+                                          about="the paper's ablation: fixed temperature, paper settings"),
+    "fmasac-paper-no-ser": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT, train_overrides={"use_ser": False},
+                                     about="the paper's ablation: no SER, paper settings"),
+    "masac-paper": AlgoEntry(MASAC, MASACConfig, PAPER_SOFT, about="MASAC with the paper's settings"),
+    "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, PAPER_INPUTS, about="MADDPG with world-frame inputs"),
+    "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS, train_overrides={"num_envs": 16},
+                             about="MAPPO with world-frame inputs (its published settings otherwise)"),
 }
 
 

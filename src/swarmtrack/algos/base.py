@@ -16,7 +16,9 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from ..nn import RecurrentAgentNet, agent_inputs
+from ..env.observations import ObsLayout
+from ..nn import Featuriser, RecurrentAgentNet, agent_inputs
+from ..nn.features import FRAMES
 
 
 @dataclass(frozen=True)
@@ -28,10 +30,18 @@ class EnvSpec:
     obs_dim: int
     state_dim: int
     episode_limit: int
+    n_targets: int | None = None
+    """Targets in the tracking observation's layout; None for an observation the learner treats as
+    opaque (no featurisation applies)."""
 
     @property
     def input_dim(self) -> int:
         return self.obs_dim + self.n_actions + self.n_agents
+
+    def featuriser(self, frame: str) -> Featuriser:
+        """The network input featurisation of this observation (nn/features.py)."""
+        layout = None if self.n_targets is None else ObsLayout(self.n_agents, self.n_targets)
+        return Featuriser(frame, layout)
 
 
 def check_config(cfg: Any, checks: dict[str, bool]) -> None:
@@ -58,6 +68,13 @@ class LearnerConfig:
     """Gradient-norm clip of each optimiser (not in the paper; pymarl's default)."""
     separate_actors: bool = False
     """One actor per UAV instead of one shared actor (the agent id is an input either way)."""
+    reward_scale: float = 1.0
+    """The team reward is multiplied by this before it enters any loss (value normalisation's simplest
+    form: it sets the scale of Q against the entropy bonus; not in the paper, which trains on r)."""
+    obs_frame: str = "body"
+    """Network input featurisation (nn/features.py): "body" rotates the observation's world-frame
+    vectors into each UAV's heading frame (ours; measured in results/learning_ablation.md), "world"
+    feeds the observation as it is (the paper's setting)."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
@@ -65,7 +82,9 @@ class LearnerConfig:
     def __post_init__(self) -> None:
         check_config(self, {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0,
                             "critic_lr": self.critic_lr > 0, "hidden_dim": self.hidden_dim >= 1,
-                            "grad_clip": self.grad_clip > 0})
+                            "grad_clip": self.grad_clip > 0,
+                            "reward_scale": 0 < self.reward_scale < float("inf"),
+                            "obs_frame": self.obs_frame in FRAMES})
 
 
 def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:
@@ -104,8 +123,9 @@ class RecurrentPolicy:
     privileged = False
 
     def __init__(self, actor: RecurrentAgentNet, spec: EnvSpec, deterministic: bool, seed: int = 0,
-                 name: str = "trained"):
+                 name: str = "trained", featurise: Featuriser | None = None):
         self.actor, self.spec, self.deterministic, self.name = actor, spec, deterministic, name
+        self.featurise = featurise if featurise is not None else spec.featuriser("world")
         self.generator = torch.Generator().manual_seed(int(seed))
         self.hidden: torch.Tensor | None = None
         self.last_action: torch.Tensor | None = None
@@ -116,7 +136,7 @@ class RecurrentPolicy:
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
-        x = agent_inputs(torch.as_tensor(obs), self.last_action, self.spec.n_actions)  # [B, n, in]
+        x = agent_inputs(self.featurise(torch.as_tensor(obs)), self.last_action, self.spec.n_actions)  # [B, n, in]
         logits, self.hidden = self.actor(x.unsqueeze(1), self.hidden)
         logits = logits[:, 0]  # [B, n, N_a]
         if self.deterministic:

@@ -23,7 +23,17 @@ from .soft import SoftActorCritic, SoftConfig
 
 @dataclass(frozen=True)
 class FMASACConfig(SoftConfig):
-    """FMASAC settings; defaults are the paper's Table 4 where it gives them (shared ones in SoftConfig)."""
+    """FMASAC settings. Paper's (Table 4): gamma, critic_lr, td_lambda, target_update_interval, the
+    buffer and minibatch sizes' units. Ours, each measured against the paper's value in
+    results/learning_ablation.md (``fmasac-paper`` restores the paper's): body-frame inputs
+    (``obs_frame``), the entropy target, the actor learning rate, and, in the registry's training
+    overrides, one update per episode on minibatches of 32 episodes (TrainConfig: 0.5 and 64)."""
+
+    actor_lr: float = 1e-3
+    """Actor learning rate (ours; the paper's 1e-4 leaves the actor far behind its critic)."""
+    target_entropy_fraction: float | None = 0.3
+    """H_target = 0.3 log N_a (ours; a target a categorical policy can reach, so that alpha tracks the
+    policy's entropy instead of falling on a fixed clock; the paper's -1 is target_entropy)."""
 
     td_lambda: float = 0.6
     """lambda of the TD(lambda) critic target (Table 4)."""
@@ -78,7 +88,7 @@ class FMASAC(SoftActorCritic):
         entropy_next = -(pi_next * F.log_softmax(logits_next, -1)).sum(-1)  # [B, T+1, n]
         w_next, b_next = self.target_mixer.weights(batch["state"])  # [B, T+1, n], [B, T+1]
         v = (w_next * (pi_next * q_next).sum(-1)).sum(-1) + b_next + alpha * entropy_next.sum(-1)
-        return td_lambda_targets(batch["reward"], v[:, 1:], self.cfg.gamma, self.cfg.td_lambda)
+        return td_lambda_targets(self.cfg.reward_scale * batch["reward"], v[:, 1:], self.cfg.gamma, self.cfg.td_lambda)
 
     def critic_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor], G: torch.Tensor):
         """Critic and mixer: mean (Q_tot(s_t, a_t) - G_t)^2 over the filled steps (eq. 22).

@@ -88,7 +88,8 @@ class MADDPG(RecurrentLearner):
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         next_actions = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)
         q_next = self.target_critic(batch["state"], self._joint(next_actions))  # [B, T+1, n]
-        return batch["reward"].unsqueeze(-1) + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
+        reward = self.cfg.reward_scale * batch["reward"].unsqueeze(-1)
+        return reward + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
         T = y.shape[1]

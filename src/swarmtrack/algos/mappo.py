@@ -104,6 +104,7 @@ class MAPPO(RecurrentLearner):
     def __init__(self, spec: EnvSpec, cfg: MAPPOConfig, seed: int = 0):
         torch.manual_seed(seed)
         self.spec, self.cfg = spec, cfg
+        self.features = spec.featuriser(cfg.obs_frame)
         self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
         self.value = nn.Sequential(nn.Linear(spec.state_dim, cfg.hidden_dim), nn.ReLU(),
                                    nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))
@@ -123,7 +124,7 @@ class MAPPO(RecurrentLearner):
             old_logits, _ = self.actor(x[:, :T])
             old_logp = F.log_softmax(old_logits, -1).gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
             values = self.value_norm.denormalize(self.value(batch["state"]).squeeze(-1))  # [B, T+1]
-            adv = gae(batch["reward"], values, cfg.gamma, cfg.gae_lambda)
+            adv = gae(cfg.reward_scale * batch["reward"], values, cfg.gamma, cfg.gae_lambda)
             returns = adv + values[:, :T]
             self.value_norm.update(returns)
             target = self.value_norm.normalize(returns)

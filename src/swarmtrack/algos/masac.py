@@ -85,15 +85,16 @@ class MASAC(SoftActorCritic):
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         log_pi = F.log_softmax(logits, -1)
         pi = log_pi.exp()
-        hist = self.target_critic.history(batch["obs"])  # [B, T+1, n, H]
+        hist = self.target_critic.history(self.features(batch["obs"]))  # [B, T+1, n, H]
         q = self.target_critic.values(hist, self._sample(pi))  # others' next actions drawn from pi'
         v = (pi * (q - alpha * log_pi)).sum(-1)  # [B, T+1, n]
-        return batch["reward"].unsqueeze(-1) + self.cfg.gamma * v[:, 1:]  # a time-limit end bootstraps
+        reward = self.cfg.reward_scale * batch["reward"].unsqueeze(-1)
+        return reward + self.cfg.gamma * v[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
         T = y.shape[1]
         onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()  # [B, T, n, A]
-        hist = self.critic.history(batch["obs"][:, :T])
+        hist = self.critic.history(self.features(batch["obs"][:, :T]))
         q = self.critic.values(hist, onehot)  # [B, T, n, A]
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
         loss = F.mse_loss(q_taken, y)  # eq. 1, averaged over agents and steps

@@ -60,6 +60,7 @@ class RecurrentLearner:
         optimiser; built after the actor, so a seed gives the same weights as before this helper), a
         frozen target copy of each, and the two Adam optimisers. Call after torch.manual_seed(seed)."""
         self.spec, self.cfg = spec, cfg
+        self.features = spec.featuriser(cfg.obs_frame)
         self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
         critics = make_critics()
         self.networks = {"actor": self.actor, **critics}
@@ -73,13 +74,13 @@ class RecurrentLearner:
         self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
 
     def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
-        return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name)
+        return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name, featurise=self.features)
 
     def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
-        """Agent inputs [B, T+1, n, in]: obs, last action (none at t = 0), agent id."""
+        """Agent inputs [B, T+1, n, in]: featurised obs, last action (none at t = 0), agent id."""
         actions = batch["actions"]
         last = torch.cat([torch.full_like(actions[:, :1], -1), actions], dim=1)  # [B, T+1, n]
-        return agent_inputs(batch["obs"], last, self.spec.n_actions)
+        return agent_inputs(self.features(batch["obs"]), last, self.spec.n_actions)
 
     def on_episodes(self, episodes_done: int) -> None:
         pass

@@ -15,6 +15,10 @@ are the other's position minus the observer's: the paper's absolute x, y re-expr
 UAV's own position (which is in the observation, so no information is added or lost), and scaled so
 that every present value lies in [-1, 1]. Slot k always holds target k, so identities are stable.
 
+The learners do not have to see these numbers as they are: their input featurisation
+(``swarmtrack/nn/features.py``, setting ``obs_frame``) rotates every relative vector above, and the own
+position, into the UAV's heading frame by default; ``obs_frame=world`` feeds this layout unchanged.
+
 The global state for critics and mixers is ``state_dim = 5n + 4m + 1`` values: for each UAV
 ``x, y`` (scaled as above), ``cos, sin`` of its heading and ``a(t-1)/a_max``; for each target
 ``x, y, cos, sin``; then ``t / T``.

@@ -2,6 +2,12 @@
 
 Plain preallocated numpy arrays, a ring over episodes, sampled with the run's own generator. Saved
 and loaded as one ``.npz`` (no pickle) so that a resumed run continues from the same buffer.
+
+Each episode also keeps its SER term per step and the kappa it was collected with, so that a sample
+can relabel the SER share of its rewards with today's kappa (``sample(..., kappa=...)``). Without that,
+rewards collected while kappa was near 1 stay in a 5000-episode buffer long after kappa reached 0,
+and the critic keeps paying for the spreading-out that SER shapes (seen in renders; measured in
+results/learning_ablation.md).
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ import numpy as np
 import torch
 
 FIELDS = ("obs", "state", "actions", "reward")
+SER_FIELDS = ("ser", "kappa")  # absent from buffers saved before relabelling existed: loaded as zeros
 
 
 class EpisodeBuffer:
@@ -23,22 +30,32 @@ class EpisodeBuffer:
             "state": np.zeros((capacity, T + 1, state_dim), dtype=np.float32),
             "actions": np.zeros((capacity, T, n_agents), dtype=np.int64),
             "reward": np.zeros((capacity, T), dtype=np.float32),
+            "ser": np.zeros((capacity, T), dtype=np.float32),
+            "kappa": np.zeros(capacity, dtype=np.float32),
         }
         self.size = 0
         self.next = 0  # ring position
 
     def add(self, episodes: dict[str, np.ndarray]) -> None:
-        """Add a batch of whole episodes: obs [E, T+1, n, D], state [E, T+1, S], actions [E, T, n], reward [E, T]."""
+        """Add a batch of whole episodes: obs [E, T+1, n, D], state [E, T+1, S], actions [E, T, n], reward [E, T]
+        (kappa * ser included), and where given ser [E, T] and kappa [E]."""
         count = episodes["reward"].shape[0]
         idx = (self.next + np.arange(count)) % self.capacity
-        for key in FIELDS:
-            self.data[key][idx] = episodes[key]
+        for key in FIELDS + SER_FIELDS:
+            self.data[key][idx] = episodes.get(key, 0.0)
         self.next = int((self.next + count) % self.capacity)
         self.size = int(min(self.size + count, self.capacity))
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+    def sample(self, batch_size: int, rng: np.random.Generator, kappa: float | None = None) -> dict[str, torch.Tensor]:
+        """A minibatch of whole episodes; with ``kappa``, rewards carry kappa * ser instead of the SER share
+        they were collected with."""
         idx = rng.integers(0, self.size, size=batch_size)
-        return {key: torch.from_numpy(self.data[key][idx]) for key in FIELDS}
+        batch = {key: torch.from_numpy(self.data[key][idx]) for key in FIELDS}
+        if kappa is not None:
+            ser = self.data["ser"][idx]
+            relabel = (np.float32(kappa) - self.data["kappa"][idx])[:, None] * ser
+            batch["reward"] = torch.from_numpy(self.data["reward"][idx] + relabel)
+        return batch
 
     def save(self, path: Path) -> None:
         with open(path, "wb") as f:
@@ -49,7 +66,10 @@ class EpisodeBuffer:
             size = int(z["size"])
             if size > self.capacity:
                 raise ValueError(f"{path}: buffer of {size} episodes exceeds the capacity {self.capacity}")
-            for key in FIELDS:
+            for key in FIELDS + SER_FIELDS:
+                if key not in z.files and key in SER_FIELDS:
+                    self.data[key][:size] = 0.0
+                    continue
                 if z[key].shape[1:] != self.data[key].shape[1:]:
                     raise ValueError(f"{path}: {key} has shape {z[key].shape[1:]}, expected {self.data[key].shape[1:]}")
                 self.data[key][:size] = z[key]

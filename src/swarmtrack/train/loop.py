@@ -37,6 +37,10 @@ TRAIN_WINDOW = 80  # episodes in the training success window (the paper's)
 RESUMES_FILE = "resumes.jsonl"
 LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it when that process dies
 
+# Settings added to the learner configs after runs were saved without them: a config.yaml that lacks
+# one was trained with this value (the behaviour before the setting existed), whatever today's default.
+LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0}
+
 
 class RunBusyError(ValueError):
     """Another live process is training this run folder."""
@@ -114,14 +118,20 @@ class RunSpec:
             record = yaml.safe_load(path.read_text())
             entry = algo_entry(record["algo"])
             return cls(record["algo"], record["scenario"], int(record["seed"]), dict(record["env_overrides"] or {}),
-                       build(entry.config, record["algo_config"]), build(TrainConfig, record["train"]))
+                       build(entry.config, _with_legacy(entry.config, record["algo_config"])),
+                       build(TrainConfig, record["train"]))
         except (KeyError, TypeError, yaml.YAMLError) as exc:
             raise ValueError(f"{path}: not a valid run config ({exc})") from None
 
 
+def _with_legacy(config_type: type, saved: dict[str, Any]) -> dict[str, Any]:
+    names = {f.name for f in dataclasses.fields(config_type)}
+    return {**{k: v for k, v in LEGACY_ALGO_SETTINGS.items() if k in names}, **saved}
+
+
 def env_spec(cfg: EnvConfig) -> EnvSpec:
     probe = VectorTrackingEnv(cfg, num_envs=1)
-    return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit)
+    return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit, cfg.n_targets)
 
 
 def make_learner(spec: RunSpec):
@@ -280,9 +290,12 @@ class Run:
     def _off_policy_updates(self) -> None:
         tc = self.spec.train
         if self.buffer.size >= tc.batch_size:
+            kappa = None
+            if tc.relabel_ser:  # the weight the next episode would be collected with
+                kappa = ser_weight(self.episodes, self.spec.env_config) if tc.use_ser else 0.0
             self.update_credit += tc.updates_per_episode * tc.num_envs
             while self.update_credit >= 1.0:
-                self.last_losses = self.learner.update(self.buffer.sample(tc.batch_size, self.rng))
+                self.last_losses = self.learner.update(self.buffer.sample(tc.batch_size, self.rng, kappa))
                 self.update_credit -= 1.0
 
     def _postfix(self) -> dict[str, str]:

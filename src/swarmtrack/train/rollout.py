@@ -13,15 +13,16 @@ from ..env.metrics import EpisodeRecorder
 def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> tuple[dict[str, np.ndarray], Any]:
     """Run env.num_envs episodes to their time limit. Returns (episodes for the buffer, their metrics).
 
-    The buffer holds rewards with kappa * ser included (what the learner optimises); the metrics'
-    returns leave it out (kappa = 0, as the paper reports them).
+    The buffer holds rewards with kappa * ser included (what the learner optimises), and the SER term and
+    kappa apart (for relabelling); the metrics' returns leave it out (kappa = 0, as the paper reports them).
     """
     B, T, n = env.num_envs, env.config.episode_limit, env.n_uavs
     obs, _ = env.reset(options={"kappa": kappa})
     policy.reset(B)
     out = {"obs": np.empty((B, T + 1, n, env.obs_dim), dtype=np.float32),
            "state": np.empty((B, T + 1, env.state_dim), dtype=np.float32),
-           "actions": np.empty((B, T, n), dtype=np.int64), "reward": np.empty((B, T), dtype=np.float32)}
+           "actions": np.empty((B, T, n), dtype=np.int64), "reward": np.empty((B, T), dtype=np.float32),
+           "ser": np.empty((B, T), dtype=np.float32), "kappa": np.broadcast_to(kappa, (B,)).astype(np.float32)}
     recorder = EpisodeRecorder(env.config)
     recorder.start(env)
     for t in range(T):
@@ -31,6 +32,7 @@ def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> 
         obs, reward, _, _, info = env.step(actions)
         out["actions"][:, t] = actions
         out["reward"][:, t] = reward
+        out["ser"][:, t] = info["ser"]
         recorder.record(env, reward - info["kappa"] * info["ser"], info)
     out["obs"][:, T] = obs
     out["state"][:, T] = env.state()

@@ -1,0 +1,239 @@
+"""The learning ablation on 3v3: which change makes the learners track, each measured on held-out episodes.
+
+    python scripts/learning_ablation.py train [--jobs 2] [--only NAME ...]   # runs (resumable), niced
+    python scripts/learning_ablation.py table                               # results/learning_ablation.{md,csv}
+
+Each variant is a learner and its ``--set`` settings; the FMASAC rows add one change at a time to the
+paper's settings. Every run keeps a weights-only checkpoint every 100k steps, and the table evaluates
+the first checkpoint at or after each milestone (300k, and 1,005,000 where a variant runs that long)
+on the same 100 held-out greedy episodes (seed 12345) as the reference policies. Nothing in the
+table is typed by hand: it is read from the run folders' config.yaml and checkpoints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNS = ROOT / "runs" / "ablation"
+SCENARIO = "3v3"
+SEEDS = (0, 1, 2)
+MILESTONES = (300_000, 1_005_000)
+# The paper's settings (Table 4 and the inputs as the environment gives them), written out in full so
+# that a run means the same whatever the package's defaults are when it starts.
+PAPER = {"obs_frame": "world", "target_entropy_fraction": None, "actor_lr": 1e-4, "reward_scale": 1.0,
+         "updates_per_episode": 0.5, "batch_size": 64, "num_envs": 8, "relabel_ser": False}
+MAPPO_PAPER = {"obs_frame": "world", "reward_scale": 1.0, "num_envs": 16}
+BODY = {**PAPER, "obs_frame": "body"}
+ENTROPY = {**BODY, "target_entropy_fraction": 0.3}
+ACTOR_LR = {**ENTROPY, "actor_lr": 1e-3}
+UPDATES = {**ACTOR_LR, "updates_per_episode": 1.0, "batch_size": 32}
+
+# name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above.
+VARIANTS: dict[str, tuple[str, int, dict]] = {
+    "fmasac paper": ("fmasac", 300_000, PAPER),
+    "+ body frame": ("fmasac", 300_000, BODY),
+    "+ H_target 0.3 log N_a": ("fmasac", 300_000, ENTROPY),
+    "+ actor lr 1e-3": ("fmasac", 300_000, ACTOR_LR),
+    "+ 1 update/episode, batch 32": ("fmasac", 300_000, UPDATES),
+    "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
+    "+ no SER": ("fmasac", 300_000, {**UPDATES, "use_ser": False}),
+    "+ td_lambda 0.9": ("fmasac", 300_000, {**UPDATES, "td_lambda": 0.9}),
+    "+ reward scale 0.1": ("fmasac", 300_000, {**UPDATES, "reward_scale": 0.1}),
+    "+ SER relabelled": ("fmasac", 300_000, {**UPDATES, "relabel_ser": True}),
+    "mappo paper": ("mappo", 1_005_000, MAPPO_PAPER),
+    "mappo + body frame": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body"}),
+    "mappo + body, 64 episodes/rollout": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "num_envs": 64}),
+    "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
+}
+# Training order: the most informative runs first, so a stopped queue has answered the main question.
+TRAIN_ORDER = (("+ target copy every 50 episodes", (0,)), ("+ no SER", (0,)), ("+ SER relabelled", (0,)),
+               ("mappo + body, 64 episodes/rollout", (0,)), ("mappo + body, GRU 128", (0,)),
+               ("mappo + body frame", (1, 2)),
+               ("fmasac paper", SEEDS), ("+ td_lambda 0.9", (0,)), ("+ reward scale 0.1", (0,)),
+               ("+ 1 update/episode, batch 32", (1, 2)), ("mappo paper", SEEDS), ("+ actor lr 1e-3", SEEDS),
+               ("+ body frame", SEEDS), ("+ H_target 0.3 log N_a", SEEDS))
+BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
+REFERENCES = ("random", "greedy", "tracker", "oracle")
+
+
+def slug(name: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in name).strip("-").replace("--", "-")
+
+
+def run_dir(name: str, seed: int) -> Path:
+    return RUNS / f"{slug(name)}_seed{seed}"
+
+
+def train_command(name: str, seed: int) -> list[str]:
+    algo, steps, settings = VARIANTS[name]
+    exe = str(Path(sys.executable).with_name("swarmtrack"))
+    folder = run_dir(name, seed)
+    if (folder / "config.yaml").exists():
+        return ["nice", "-n", "5", exe, "train", "--resume", str(folder), "--no-progress"]
+    sets = [f"{k}={'null' if v is None else v}" for k, v in {**BOOKKEEPING, **settings}.items()]
+    return ["nice", "-n", "5", exe, "train", "--algo", algo, "--scenario", SCENARIO, "--seed", str(seed),
+            "--steps", str(steps), "--out", str(folder), "--no-progress", *[a for s in sets for a in ("--set", s)]]
+
+
+def finished(name: str, seed: int) -> bool:
+    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
+
+    ckpt = latest_checkpoint(run_dir(name, seed))
+    return ckpt is not None and checkpoint_steps(ckpt) >= VARIANTS[name][1]
+
+
+def running_trainings() -> int:
+    out = subprocess.run(["pgrep", "-f", "swarmtrack train"], capture_output=True, text=True).stdout
+    return len(out.split())
+
+
+def train(only: list[str] | None, jobs: int) -> None:
+    queue = [(n, s) for n, seeds in TRAIN_ORDER for s in seeds
+             if (not only or n in only or slug(n) in only) and not finished(n, s)]
+    RUNS.mkdir(parents=True, exist_ok=True)
+
+    slot = threading.Lock()
+
+    def one(item):
+        name, seed = item
+        log = run_dir(name, seed).with_suffix(".log")
+        with slot:  # never more than `jobs` trainings on the machine, counting those of an earlier queue
+            while running_trainings() >= jobs:
+                time.sleep(5)
+            f = open(log, "a")  # noqa: SIM115 (closed below, after the child ends)
+            child = subprocess.Popen(train_command(name, seed), stdout=f, stderr=subprocess.STDOUT)
+            time.sleep(2)  # let it show up in the process table before the next check
+        code = child.wait()
+        f.close()
+        print(f"{'done' if code == 0 else f'FAILED ({code})'}: {name} seed {seed}", flush=True)
+
+    with ThreadPoolExecutor(jobs) as pool:
+        list(pool.map(one, queue))
+
+
+def checkpoint_at(folder: Path, milestone: int) -> Path | None:
+    """The first checkpoint at or after `milestone` (runs step in whole rollouts)."""
+    from swarmtrack.train.checkpoint import checkpoint_steps
+
+    found = sorted((checkpoint_steps(p), p) for p in (folder / "checkpoints").glob("step_*"))
+    return next((p for steps, p in found if steps >= milestone), None)
+
+
+def heldout(folder: Path, ckpt: Path) -> dict:
+    """Success and return of a checkpoint on the held-out episodes, cached beside the run folder."""
+    from swarmtrack.eval import EVAL_SEED, run_episodes
+    from swarmtrack.train import load_trained_policy
+
+    cache = RUNS / "evals" / f"{folder.name}_{ckpt.name}.json"
+    if cache.exists():
+        return json.loads(cache.read_text())
+    spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
+    m = run_episodes(policy, spec.env_config, episodes=100, seed=EVAL_SEED)
+    out = {"success": m.success_rate, "return": float(m.returns.mean())}
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps(out))
+    return out
+
+
+def minutes(folder: Path) -> float | None:
+    import csv
+
+    path = folder / "metrics.csv"
+    if not path.exists():
+        return None
+    rows = list(csv.DictReader(path.open()))
+    return float(rows[-1]["wall_time"]) / 60 if rows else None
+
+
+def table() -> None:
+    import yaml
+
+    from swarmtrack.env import make_config
+    from swarmtrack.eval import EVAL_SEED, run_episodes
+    from swarmtrack.policies import make_policy
+
+    cfg = make_config(SCENARIO)
+    lines = ["# Learning ablation, 3v3", "",
+             "Made by `python scripts/learning_ablation.py table` from the run folders of "
+             "`python scripts/learning_ablation.py train`. Success rate and mean return on the same 100 held-out "
+             f"greedy episodes (seed {EVAL_SEED}), per seed and mean over seeds; FMASAC rows add one change at "
+             "a time to the paper's settings. A blank cell: that milestone was not run.", "",
+             "| variant | settings | seeds | success at 300k | success at 1M | return at 300k | return at 1M | "
+             "train min/run |", "|---|---|---|---|---|---|---|---|"]
+    csv_rows = []
+    for name, (algo, _steps, _settings) in VARIANTS.items():
+        cells = {m: [] for m in MILESTONES}
+        seeds, mins = [], []
+        for seed in SEEDS:
+            folder = run_dir(name, seed)
+            if not (folder / "config.yaml").exists():
+                continue
+            seeds.append(seed)
+            mins.append(minutes(folder))
+            for m in MILESTONES:
+                ckpt = checkpoint_at(folder, m)
+                if ckpt is not None:
+                    r = heldout(folder, ckpt)
+                    cells[m].append(r)
+                    csv_rows.append({"variant": name, "algo": algo, "seed": seed, "milestone": m,
+                                     "checkpoint": ckpt.name, **r})
+        if not seeds:
+            continue
+        recorded = yaml.safe_load((run_dir(name, seeds[0]) / "config.yaml").read_text())
+        shown = {k: recorded["algo_config"].get(k, recorded["train"].get(k)) for k in
+                 ("obs_frame", "target_entropy_fraction", "actor_lr", "reward_scale", "updates_per_episode",
+                  "batch_size", "num_envs")
+                 if k in recorded["algo_config"] or k in recorded["train"]}
+
+        def fmt(rs, key, digits):
+            if not rs:
+                return ""
+            vals = " ".join(f"{r[key]:.{digits}f}" for r in rs)
+            return f"**{np.mean([r[key] for r in rs]):.{digits}f}** ({vals})"
+
+        done = [x for x in mins if x is not None]
+        lines.append(f"| {name} | {algo}: " + ", ".join(f"{k}={v}" for k, v in shown.items()) +
+                     f" | {' '.join(map(str, seeds))} | {fmt(cells[300_000], 'success', 3)} | "
+                     f"{fmt(cells[1_005_000], 'success', 3)} | {fmt(cells[300_000], 'return', 0)} | "
+                     f"{fmt(cells[1_005_000], 'return', 0)} | {np.mean(done):.1f} |" if done else " |")
+    lines += ["", "References on the same episodes:", "", "| policy | success | return |", "|---|---|---|"]
+    for name in REFERENCES:
+        m = run_episodes(make_policy(name, cfg, seed=0), cfg, episodes=100, seed=EVAL_SEED)
+        lines.append(f"| {name} | {m.success_rate:.3f} | {m.returns.mean():.1f} |")
+        bound = m.reachability_bound
+    lines += [f"| reachability bound | {bound:.3f} | |", ""]
+    lines += ["Machine: " + os.uname().nodename.split(".")[0] + f" ({os.cpu_count()} cores), one torch thread per "
+              "run, two runs side by side under nice; minutes are training wall time from metrics.csv."]
+    out = ROOT / "results"
+    (out / "learning_ablation.md").write_text("\n".join(lines) + "\n")
+    import csv
+
+    with open(out / "learning_ablation.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, ["variant", "algo", "seed", "milestone", "checkpoint", "success", "return"])
+        w.writeheader()
+        w.writerows(csv_rows)
+    print("\n".join(lines))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("stage", choices=["train", "table"])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", nargs="*")
+    args = ap.parse_args()
+    train(args.only, args.jobs) if args.stage == "train" else table()
+
+
+if __name__ == "__main__":
+    main()

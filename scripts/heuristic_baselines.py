@@ -45,14 +45,14 @@ def main() -> None:
     lines = [f"# Untrained policies on the six presets ({args.episodes} episodes each, evaluation seed {args.seed})",
              "", f"Made by `python scripts/heuristic_baselines.py` at commit {prov['commit']} on "
              f"{prov['machine']['cpu']} ({prov['machine']['cores']} cores).", "",
-             "| scenario | bound | random | greedy | oracle | random return | greedy return | oracle return |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| scenario | bound | " + " | ".join(POLICIES) + " | " + " | ".join(f"{p} return" for p in POLICIES) + " |",
+             "|---|---|" + "---|" * (2 * len(POLICIES))]
     for scenario in SCENARIOS:
         cell = {r["policy"]: r for r in rows if r["scenario"] == scenario}
         lines.append(f"| {scenario} | {cell['oracle']['reachability_bound']:.2f} | "
-                     + " | ".join(f"{cell[p]['success_rate']:.3f}" for p in ("random", "greedy", "oracle")) + " | "
-                     + " | ".join(f"{cell[p]['mean_return']:.1f} ± {cell[p]['return_std']:.1f}"
-                                  for p in ("random", "greedy", "oracle")) + " |")
+                     + " | ".join(f"{cell[p]['success_rate']:.3f}" for p in POLICIES) + " | "
+                     + " | ".join(f"{cell[p]['mean_return']:.1f} ± {cell[p]['return_std']:.1f}" for p in POLICIES)
+                     + " |")
     lines += ["", "Success rate: the fraction of UAV-episodes with more than 70 tracking steps. Bound: the",
               "reachability upper bound on any policy's success rate on the same episodes. Return: the team",
               "return (kappa = 0), mean ± std over episodes."]

@@ -216,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="run a policy on fresh episodes, print the metrics, write eval.json")
     p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
-    p.add_argument("--policy", default=None, help="random, greedy or oracle (instead of RUN_DIR)")
+    p.add_argument("--policy", default=None, help="random, greedy, tracker or oracle (instead of RUN_DIR)")
     _scenario_args(p)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
@@ -227,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("render", help="one episode as a trajectory picture (.png) or animation (.gif)")
     p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
-    p.add_argument("--policy", default=None, help="random, greedy or oracle (instead of RUN_DIR)")
+    p.add_argument("--policy", default=None, help="random, greedy, tracker or oracle (instead of RUN_DIR)")
     _scenario_args(p)
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
     p.add_argument("--out", required=True, help="FILE.png or FILE.gif")

@@ -38,7 +38,7 @@ TABLE5_COLUMNS = ("scenario", "algo", "seeds", "env_steps", "mean_return", "retu
                   "success_iqm", "mean_return_iqm", "return_ci95_low", "return_ci95_high", "seed_list",
                   "profile", "profile_steps", "train_minutes_per_run", "commit",
                   "state")  # 'finished', or 'in progress': no seed finished, running ones at their latest checkpoint
-REFERENCE_POLICIES = ("random", "greedy", "oracle")
+REFERENCE_POLICIES = ("random", "greedy", "tracker", "oracle")
 
 
 @dataclass
@@ -216,7 +216,7 @@ def write_csv(path: Path, rows: list[dict[str, Any]], columns) -> Path:
 
 
 def reference_rows(scenarios, episodes: int = 100) -> list[dict[str, Any]]:
-    """random, greedy and oracle on each scenario's held-out episodes, and the reachability bound.
+    """random, greedy, tracker and oracle on each scenario's held-out episodes, and the reachability bound.
 
     The spawn-fraction variants of the figure are included for 3v3."""
     from ..env.config import make_config

@@ -5,8 +5,9 @@ from __future__ import annotations
 from ..env.config import EnvConfig
 from .base import Policy
 from .heuristics import GreedyPolicy, OraclePolicy, RandomPolicy
+from .tracker import TrackerPolicy
 
-POLICIES = {"random": RandomPolicy, "greedy": GreedyPolicy, "oracle": OraclePolicy}
+POLICIES = {"random": RandomPolicy, "greedy": GreedyPolicy, "tracker": TrackerPolicy, "oracle": OraclePolicy}
 
 
 def make_policy(name: str, cfg: EnvConfig, seed: int = 0) -> Policy:
@@ -16,4 +17,4 @@ def make_policy(name: str, cfg: EnvConfig, seed: int = 0) -> Policy:
     return POLICIES[name](cfg, seed=seed)
 
 
-__all__ = ["POLICIES", "Policy", "make_policy", "GreedyPolicy", "OraclePolicy", "RandomPolicy"]
+__all__ = ["POLICIES", "Policy", "make_policy", "GreedyPolicy", "OraclePolicy", "RandomPolicy", "TrackerPolicy"]

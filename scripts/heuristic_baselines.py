@@ -45,7 +45,8 @@ def main() -> None:
     lines = [f"# Untrained policies on the six presets ({args.episodes} episodes each, evaluation seed {args.seed})",
              "", f"Made by `python scripts/heuristic_baselines.py` at commit {prov['commit']} on "
              f"{prov['machine']['cpu']} ({prov['machine']['cores']} cores).", "",
-             "| scenario | bound | " + " | ".join(POLICIES) + " | " + " | ".join(f"{p} return" for p in POLICIES) + " |",
+             "| scenario | bound | " + " | ".join(POLICIES) + " | "
+             + " | ".join(f"{p} return" for p in POLICIES) + " |",
              "|---|---|" + "---|" * (2 * len(POLICIES))]
     for scenario in SCENARIOS:
         cell = {r["policy"]: r for r in rows if r["scenario"] == scenario}

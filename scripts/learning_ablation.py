@@ -39,32 +39,32 @@ ENTROPY = {**BODY, "target_entropy_fraction": 0.3}
 ACTOR_LR = {**ENTROPY, "actor_lr": 1e-3}
 UPDATES = {**ACTOR_LR, "updates_per_episode": 1.0, "batch_size": 32}
 
-# name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above.
+RELABEL = {**UPDATES, "relabel_ser": True}  # = today's fmasac defaults (checked by the table stage)
+
+# name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above
+# ("+ no SER" replaces the SER reward altogether, as the paper's fmasac-no-ser ablation does).
 VARIANTS: dict[str, tuple[str, int, dict]] = {
     "fmasac paper": ("fmasac", 300_000, PAPER),
     "+ body frame": ("fmasac", 300_000, BODY),
     "+ H_target 0.3 log N_a": ("fmasac", 300_000, ENTROPY),
     "+ actor lr 1e-3": ("fmasac", 300_000, ACTOR_LR),
     "+ 1 update/episode, batch 32": ("fmasac", 300_000, UPDATES),
-    "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "+ no SER": ("fmasac", 300_000, {**UPDATES, "use_ser": False}),
-    "+ td_lambda 0.9": ("fmasac", 300_000, {**UPDATES, "td_lambda": 0.9}),
-    "+ reward scale 0.1": ("fmasac", 300_000, {**UPDATES, "reward_scale": 0.1}),
-    "+ SER relabelled": ("fmasac", 300_000, {**UPDATES, "relabel_ser": True}),
-    "mappo paper": ("mappo", 1_005_000, MAPPO_PAPER),
+    "+ SER relabelled": ("fmasac", 300_000, RELABEL),
+    "+ SER relabelled, 1M steps (fmasac defaults)": ("fmasac", 1_005_000, RELABEL),
+    "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "mappo + body frame": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body"}),
     "mappo + body, 64 episodes/rollout": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "num_envs": 64}),
     "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
-TRAIN_ORDER = (("+ target copy every 50 episodes", (0,)), ("+ no SER", (0,)), ("+ SER relabelled", (0,)),
-               ("mappo + body, 64 episodes/rollout", (0,)), ("mappo + body, GRU 128", (0,)),
-               ("mappo + body frame", (1, 2)),
-               ("fmasac paper", SEEDS), ("+ td_lambda 0.9", (0,)), ("+ reward scale 0.1", (0,)),
-               ("+ 1 update/episode, batch 32", (1, 2)), ("mappo paper", SEEDS), ("+ actor lr 1e-3", SEEDS),
-               ("+ body frame", SEEDS), ("+ H_target 0.3 log N_a", SEEDS))
+TRAIN_ORDER = (("+ SER relabelled, 1M steps (fmasac defaults)", SEEDS), ("mappo + body, 64 episodes/rollout", (1, 2)),
+               ("fmasac paper", SEEDS), ("mappo + body frame", (1, 2)), ("+ no SER", (1, 2)),
+               ("+ 1 update/episode, batch 32", (1, 2)), ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)),
+               ("+ actor lr 1e-3", (0,)))
 BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
+GRID_ROWS = ("fmasac", "fmasac-no-ser", "mappo")  # paper-settings rows of the committed reproduction grid
 
 
 def slug(name: str) -> str:
@@ -146,6 +146,25 @@ def heldout(folder: Path, ckpt: Path) -> dict:
     return out
 
 
+def fmt(rs: list[dict], key: str, digits: int) -> str:
+    """The mean over seeds in bold, then each seed's value."""
+    if not rs:
+        return ""
+    vals = " ".join(f"{r[key]:.{digits}f}" for r in rs)
+    return f"**{np.mean([r[key] for r in rs]):.{digits}f}** ({vals})"
+
+
+def check_defaults() -> None:
+    """The row that claims to be today's fmasac defaults must be them."""
+    from swarmtrack.train import RunSpec
+
+    spec = RunSpec.from_settings("fmasac", SCENARIO, 0, {})
+    for key, value in RELABEL.items():
+        actual = getattr(spec.algo_config, key, getattr(spec.train, key, None))
+        if actual != value:
+            raise SystemExit(f"RELABEL[{key!r}] = {value!r} but the fmasac default is {actual!r}")
+
+
 def minutes(folder: Path) -> float | None:
     import csv
 
@@ -163,6 +182,7 @@ def table() -> None:
     from swarmtrack.eval import EVAL_SEED, run_episodes
     from swarmtrack.policies import make_policy
 
+    check_defaults()
     cfg = make_config(SCENARIO)
     lines = ["# Learning ablation, 3v3", "",
              "Made by `python scripts/learning_ablation.py table` from the run folders of "
@@ -196,17 +216,22 @@ def table() -> None:
                   "batch_size", "num_envs")
                  if k in recorded["algo_config"] or k in recorded["train"]}
 
-        def fmt(rs, key, digits):
-            if not rs:
-                return ""
-            vals = " ".join(f"{r[key]:.{digits}f}" for r in rs)
-            return f"**{np.mean([r[key] for r in rs]):.{digits}f}** ({vals})"
-
         done = [x for x in mins if x is not None]
         lines.append(f"| {name} | {algo}: " + ", ".join(f"{k}={v}" for k, v in shown.items()) +
                      f" | {' '.join(map(str, seeds))} | {fmt(cells[300_000], 'success', 3)} | "
                      f"{fmt(cells[1_005_000], 'success', 3)} | {fmt(cells[300_000], 'return', 0)} | "
                      f"{fmt(cells[1_005_000], 'return', 0)} | {np.mean(done):.1f} |" if done else " |")
+    lines += ["", "The paper's settings at the full budget, from the reproduction grid's runs "
+              "(`results/grid/3v3_<algo>_seed<N>/eval.json`: the same 100 held-out episodes; trained before "
+              "the defaults changed, so with the paper's settings, now `<algo>-paper`):", "",
+              "| run | seeds | success at 1M | return at 1M |", "|---|---|---|---|"]
+    for algo in GRID_ROWS:
+        evals = sorted(ROOT.glob(f"results/grid/3v3_{algo}_seed*/eval.json"))
+        rs = [json.loads(p.read_text()) for p in evals]
+        if rs:
+            seeds = " ".join(p.parent.name.rsplit("seed", 1)[1] for p in evals)
+            lines.append(f"| {algo}-paper | {seeds} | {fmt([{'success': r['success_rate']} for r in rs], 'success', 3)}"
+                         f" | {fmt([{'return': r['mean_return']} for r in rs], 'return', 0)} |")
     lines += ["", "References on the same episodes:", "", "| policy | success | return |", "|---|---|---|"]
     for name in REFERENCES:
         m = run_episodes(make_policy(name, cfg, seed=0), cfg, episodes=100, seed=EVAL_SEED)

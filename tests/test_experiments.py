@@ -66,8 +66,11 @@ def test_full_profile_is_the_papers_protocol():
     assert len(entries) == 3 * 4 * 5 + 2 * 5 + 2
     assert len({e.name for e in entries}) == len(entries)
     assert {e.algo for e in entries if e.scenario != "3v3"} == set(LEARNERS) | {"fmasac"}
-    spec = entry_spec(GridEntry("3v3", "fmasac", 0), full)
-    assert spec.train == TrainConfig(total_steps=1_005_000)  # Table 4: buffer 5000, minibatch 64
+    spec = entry_spec(GridEntry("3v3", "fmasac-paper", 0), full)
+    # Table 4: buffer 5000, minibatch 64, rewards replayed as collected
+    assert spec.train == TrainConfig(total_steps=1_005_000, relabel_ser=False)
+    ours = entry_spec(GridEntry("3v3", "fmasac", 0), full).train
+    assert (ours.total_steps, ours.batch_size, ours.updates_per_episode) == (1_005_000, 32, 1.0)
     # seed-major: every 3v3 row has seed 0 before any seed 1
     first_seed1 = next(i for i, e in enumerate(entries) if e.seed == 1)
     assert {e.algo for e in entries[:first_seed1]} == set(LEARNERS + ABLATIONS) | {"fmasac"}

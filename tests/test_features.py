@@ -112,9 +112,11 @@ def test_a_run_saved_before_a_setting_existed_loads_with_the_value_it_was_traine
     record = yaml.safe_load(spec.to_yaml())
     for legacy in ("obs_frame", "reward_scale"):
         del record["algo_config"][legacy]
+    del record["train"]["relabel_ser"]
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(record))
     loaded = RunSpec.load(tmp_path)
     assert loaded.algo_config.obs_frame == "world" and loaded.algo_config.reward_scale == 1.0
+    assert not loaded.train.relabel_ser
     assert spec.algo_config.obs_frame == "body"  # today's default, for new runs only
     for name, entry in ALGOS.items():
         assert hasattr(entry.config(), "obs_frame"), name
@@ -128,11 +130,12 @@ def test_the_paper_settings_are_one_flag_away():
         "world", 1e-4, 5e-4, -1.0, None)
     assert (a.td_lambda, a.gamma, a.target_update_interval, a.reward_scale, a.learn_alpha) == (
         0.6, 0.99, 200, 1.0, True)
-    assert (t.updates_per_episode, t.batch_size, t.buffer_size, t.num_envs, t.use_ser) == (0.5, 64, 5000, 8, True)
+    assert (t.updates_per_episode, t.batch_size, t.buffer_size, t.num_envs, t.use_ser, t.relabel_ser) == (
+        0.5, 64, 5000, 8, True, False)
     ours = RunSpec.from_settings("fmasac", "3v3", 0, {})
     assert (ours.algo_config.obs_frame, ours.algo_config.actor_lr, ours.algo_config.target_entropy_fraction) == (
         "body", 1e-3, 0.3)
-    assert (ours.train.updates_per_episode, ours.train.batch_size) == (1.0, 32)
+    assert (ours.train.updates_per_episode, ours.train.batch_size, ours.train.relabel_ser) == (1.0, 32, True)
     for algo in ("masac", "maddpg", "mappo"):
         assert RunSpec.from_settings(f"{algo}-paper", "3v3", 0, {}).algo_config.obs_frame == "world"
         assert RunSpec.from_settings(algo, "3v3", 0, {}).algo_config.obs_frame == "body"

@@ -24,6 +24,7 @@ class AlgoEntry:
 # learner: what `<algo>-paper` restores over today's defaults. Measured in results/learning_ablation.md.
 PAPER_INPUTS = {"obs_frame": "world"}
 PAPER_SOFT = {**PAPER_INPUTS, "target_entropy_fraction": None, "actor_lr": 1e-4}
+PAPER_TRAIN = {"relabel_ser": False}  # replayed rewards as collected
 FMASAC_TRAIN = {"updates_per_episode": 1.0, "batch_size": 32}  # ours; TrainConfig holds the paper's
 
 ALGOS: dict[str, AlgoEntry] = {
@@ -38,13 +39,18 @@ ALGOS: dict[str, AlgoEntry] = {
     "mappo": AlgoEntry(MAPPO, MAPPOConfig, train_overrides={"num_envs": 16},
                        about="on-policy: clipped surrogate, GAE, centralised V(s); 16 fresh episodes a batch"),
     # the paper's settings, one flag away
-    "fmasac-paper": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT, about="FMASAC with the paper's Table 4 settings"),
+    "fmasac-paper": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT, train_overrides=PAPER_TRAIN,
+                              about="FMASAC with the paper's Table 4 settings"),
     "fmasac-paper-fixed-alpha": AlgoEntry(FMASAC, FMASACConfig, {**PAPER_SOFT, "learn_alpha": False},
+                                          train_overrides=PAPER_TRAIN,
                                           about="the paper's ablation: fixed temperature, paper settings"),
-    "fmasac-paper-no-ser": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT, train_overrides={"use_ser": False},
+    "fmasac-paper-no-ser": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT,
+                                     train_overrides={**PAPER_TRAIN, "use_ser": False},
                                      about="the paper's ablation: no SER, paper settings"),
-    "masac-paper": AlgoEntry(MASAC, MASACConfig, PAPER_SOFT, about="MASAC with the paper's settings"),
-    "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, PAPER_INPUTS, about="MADDPG with world-frame inputs"),
+    "masac-paper": AlgoEntry(MASAC, MASACConfig, PAPER_SOFT, train_overrides=PAPER_TRAIN,
+                             about="MASAC with the paper's settings"),
+    "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, PAPER_INPUTS, train_overrides=PAPER_TRAIN,
+                              about="MADDPG with world-frame inputs and rewards replayed as collected"),
     "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS, train_overrides={"num_envs": 16},
                              about="MAPPO with world-frame inputs (its published settings otherwise)"),
 }

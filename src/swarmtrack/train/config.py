@@ -29,9 +29,9 @@ class TrainConfig:
     """Gradient steps per collected episode (not in the paper; chosen for CPU time, see the README)."""
     use_ser: bool = True
     """Add the SER reward with kappa annealed over training episodes (False: fmasac-no-ser)."""
-    relabel_ser: bool = False
+    relabel_ser: bool = True
     """Replayed rewards carry today's kappa * ser instead of the kappa they were collected with (ours;
-    off-policy learners only)."""
+    off-policy learners only; False keeps rewards as collected, the paper's reading)."""
     eval_interval: int = 25_000
     """Environment steps between evaluations (a row of metrics.csv)."""
     eval_episodes: int = 32

@@ -40,6 +40,7 @@ LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it whe
 # Settings added to the learner configs after runs were saved without them: a config.yaml that lacks
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
 LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0}
+LEGACY_TRAIN_SETTINGS = {"relabel_ser": False}
 
 
 class RunBusyError(ValueError):
@@ -118,15 +119,15 @@ class RunSpec:
             record = yaml.safe_load(path.read_text())
             entry = algo_entry(record["algo"])
             return cls(record["algo"], record["scenario"], int(record["seed"]), dict(record["env_overrides"] or {}),
-                       build(entry.config, _with_legacy(entry.config, record["algo_config"])),
-                       build(TrainConfig, record["train"]))
+                       build(entry.config, _with_legacy(entry.config, record["algo_config"], LEGACY_ALGO_SETTINGS)),
+                       build(TrainConfig, _with_legacy(TrainConfig, record["train"], LEGACY_TRAIN_SETTINGS)))
         except (KeyError, TypeError, yaml.YAMLError) as exc:
             raise ValueError(f"{path}: not a valid run config ({exc})") from None
 
 
-def _with_legacy(config_type: type, saved: dict[str, Any]) -> dict[str, Any]:
+def _with_legacy(config_type: type, saved: dict[str, Any], legacy: dict[str, Any]) -> dict[str, Any]:
     names = {f.name for f in dataclasses.fields(config_type)}
-    return {**{k: v for k, v in LEGACY_ALGO_SETTINGS.items() if k in names}, **saved}
+    return {**{k: v for k, v in legacy.items() if k in names}, **saved}
 
 
 def env_spec(cfg: EnvConfig) -> EnvSpec:

@@ -13,6 +13,7 @@ table is typed by hand: it is read from the run folders' config.yaml and checkpo
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import subprocess
@@ -27,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ablation"
 SCENARIO = "3v3"
-SEEDS = (0, 1, 2)
+SEEDS = (0, 1, 2, 3, 4)  # the table shows whichever of these each variant has run
 MILESTONES = (300_000, 1_005_000)
 # The paper's settings (Table 4 and the inputs as the environment gives them), written out in full so
 # that a run means the same whatever the package's defaults are when it starts.
@@ -53,18 +54,23 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ SER relabelled": ("fmasac", 300_000, RELABEL),
     "+ SER relabelled, 1M steps (fmasac defaults)": ("fmasac", 1_005_000, RELABEL),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
+    "defaults + td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
+    "defaults + reward scale 0.1": ("fmasac", 300_000, {**RELABEL, "reward_scale": 0.1}),
     "mappo + body frame": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body"}),
     "mappo + body, 64 episodes/rollout": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "num_envs": 64}),
     "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
-TRAIN_ORDER = (("+ SER relabelled, 1M steps (fmasac defaults)", SEEDS), ("mappo + body, 64 episodes/rollout", (1, 2)),
-               ("fmasac paper", SEEDS), ("mappo + body frame", (1, 2)), ("+ no SER", (1, 2)),
-               ("+ 1 update/episode, batch 32", (1, 2)), ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)),
-               ("+ actor lr 1e-3", (0,)))
+TRAIN_ORDER = (("+ SER relabelled, 1M steps (fmasac defaults)", (0, 1, 2)),
+               ("mappo + body, 64 episodes/rollout", (1, 2)),
+               ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)), ("+ SER relabelled", (3, 4)),
+               ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)), ("+ actor lr 1e-3", (0,)),
+               ("defaults + td_lambda 0.9", (0,)), ("defaults + reward scale 0.1", (0,)),
+               ("+ 1 update/episode, batch 32", (1, 2)))
 BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
-GRID_ROWS = ("fmasac", "fmasac-no-ser", "mappo")  # paper-settings rows of the committed reproduction grid
+# paper-settings rows of the committed reproduction grid: its folder's algo -> today's name of those settings
+GRID_ROWS = {"fmasac": "fmasac-paper", "fmasac-no-ser": "fmasac-paper-no-ser", "mappo": "mappo-paper"}
 
 
 def slug(name: str) -> str:
@@ -154,6 +160,20 @@ def fmt(rs: list[dict], key: str, digits: int) -> str:
     return f"**{np.mean([r[key] for r in rs]):.{digits}f}** ({vals})"
 
 
+def differences_from_paper(algo: str, folder: Path) -> dict:
+    """The settings of a run folder's config.yaml that differ from ``<algo>-paper``'s (bookkeeping aside)."""
+    import yaml
+
+    from swarmtrack.train import RunSpec
+
+    recorded = yaml.safe_load((folder / "config.yaml").read_text())
+    paper = RunSpec.from_settings(f"{algo}-paper", SCENARIO, 0, {})
+    ours = {**recorded["algo_config"], **recorded["train"]}
+    theirs = {**dataclasses.asdict(paper.algo_config), **dataclasses.asdict(paper.train)}
+    skip = {"total_steps", *BOOKKEEPING}
+    return {k: v for k, v in ours.items() if k not in skip and theirs.get(k) != v}
+
+
 def check_defaults() -> None:
     """The row that claims to be today's fmasac defaults must be them."""
     from swarmtrack.train import RunSpec
@@ -176,8 +196,6 @@ def minutes(folder: Path) -> float | None:
 
 
 def table() -> None:
-    import yaml
-
     from swarmtrack.env import make_config
     from swarmtrack.eval import EVAL_SEED, run_episodes
     from swarmtrack.policies import make_policy
@@ -187,10 +205,12 @@ def table() -> None:
     lines = ["# Learning ablation, 3v3", "",
              "Made by `python scripts/learning_ablation.py table` from the run folders of "
              "`python scripts/learning_ablation.py train`. Success rate and mean return on the same 100 held-out "
-             f"greedy episodes (seed {EVAL_SEED}), per seed and mean over seeds; FMASAC rows add one change at "
-             "a time to the paper's settings. A blank cell: that milestone was not run.", "",
-             "| variant | settings | seeds | success at 300k | success at 1M | return at 300k | return at 1M | "
-             "train min/run |", "|---|---|---|---|---|---|---|---|"]
+             f"greedy episodes (seed {EVAL_SEED}), per seed and mean over seeds; the first FMASAC rows add one change "
+             "at a time to the paper's settings, the last ones try one more change on today's defaults. A blank "
+             "cell: that milestone was not run. Minutes are under load (two runs side by side, and often more "
+             "work beside them), not a speed.", "",
+             "| variant | settings that differ from the paper's | seeds | success at 300k | success at 1M | "
+             "return at 300k | return at 1M | train min/run |", "|---|---|---|---|---|---|---|---|"]
     csv_rows = []
     for name, (algo, _steps, _settings) in VARIANTS.items():
         cells = {m: [] for m in MILESTONES}
@@ -210,27 +230,24 @@ def table() -> None:
                                      "checkpoint": ckpt.name, **r})
         if not seeds:
             continue
-        recorded = yaml.safe_load((run_dir(name, seeds[0]) / "config.yaml").read_text())
-        shown = {k: recorded["algo_config"].get(k, recorded["train"].get(k)) for k in
-                 ("obs_frame", "target_entropy_fraction", "actor_lr", "reward_scale", "updates_per_episode",
-                  "batch_size", "num_envs")
-                 if k in recorded["algo_config"] or k in recorded["train"]}
-
+        changed = ", ".join(f"{k}={v}" for k, v in differences_from_paper(algo, run_dir(name, seeds[0])).items())
         done = [x for x in mins if x is not None]
-        lines.append(f"| {name} | {algo}: " + ", ".join(f"{k}={v}" for k, v in shown.items()) +
-                     f" | {' '.join(map(str, seeds))} | {fmt(cells[300_000], 'success', 3)} | "
-                     f"{fmt(cells[1_005_000], 'success', 3)} | {fmt(cells[300_000], 'return', 0)} | "
-                     f"{fmt(cells[1_005_000], 'return', 0)} | {np.mean(done):.1f} |" if done else " |")
+        running = [s for s in seeds if not finished(name, s)]
+        state = f" (in progress: seed {' '.join(map(str, running))})" if running else ""
+        lines.append(f"| {name} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
+                     f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
+                     f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "
+                     + (f"{np.mean(done):.1f} |" if done else " |"))
     lines += ["", "The paper's settings at the full budget, from the reproduction grid's runs "
               "(`results/grid/3v3_<algo>_seed<N>/eval.json`: the same 100 held-out episodes; trained before "
               "the defaults changed, so with the paper's settings, now `<algo>-paper`):", "",
               "| run | seeds | success at 1M | return at 1M |", "|---|---|---|---|"]
-    for algo in GRID_ROWS:
+    for algo, label in GRID_ROWS.items():
         evals = sorted(ROOT.glob(f"results/grid/3v3_{algo}_seed*/eval.json"))
         rs = [json.loads(p.read_text()) for p in evals]
         if rs:
             seeds = " ".join(p.parent.name.rsplit("seed", 1)[1] for p in evals)
-            lines.append(f"| {algo}-paper | {seeds} | {fmt([{'success': r['success_rate']} for r in rs], 'success', 3)}"
+            lines.append(f"| {label} | {seeds} | {fmt([{'success': r['success_rate']} for r in rs], 'success', 3)}"
                          f" | {fmt([{'return': r['mean_return']} for r in rs], 'return', 0)} |")
     lines += ["", "References on the same episodes:", "", "| policy | success | return |", "|---|---|---|"]
     for name in REFERENCES:

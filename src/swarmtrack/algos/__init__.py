@@ -51,7 +51,7 @@ ALGOS: dict[str, AlgoEntry] = {
                              about="MASAC with the paper's settings"),
     "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, PAPER_INPUTS, train_overrides=PAPER_TRAIN,
                               about="MADDPG with world-frame inputs and rewards replayed as collected"),
-    "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS, train_overrides={"num_envs": 16},
+    "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS, train_overrides={**PAPER_TRAIN, "num_envs": 16},
                              about="MAPPO with world-frame inputs (its published settings otherwise)"),
 }
 

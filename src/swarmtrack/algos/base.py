@@ -122,10 +122,10 @@ class RecurrentPolicy:
 
     privileged = False
 
-    def __init__(self, actor: RecurrentAgentNet, spec: EnvSpec, deterministic: bool, seed: int = 0,
-                 name: str = "trained", featurise: Featuriser | None = None):
+    def __init__(self, actor: RecurrentAgentNet, spec: EnvSpec, deterministic: bool, featurise: Featuriser,
+                 seed: int = 0, name: str = "trained"):
         self.actor, self.spec, self.deterministic, self.name = actor, spec, deterministic, name
-        self.featurise = featurise if featurise is not None else spec.featuriser("world")
+        self.featurise = featurise  # the learner's own, so that acting sees what training saw
         self.generator = torch.Generator().manual_seed(int(seed))
         self.hidden: torch.Tensor | None = None
         self.last_action: torch.Tensor | None = None
@@ -136,7 +136,7 @@ class RecurrentPolicy:
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
-        x = agent_inputs(self.featurise(torch.as_tensor(obs)), self.last_action, self.spec.n_actions)  # [B, n, in]
+        x = agent_inputs(self.featurise(torch.as_tensor(obs)), self.last_action, self.spec.n_actions)  # [B,n,in]
         logits, self.hidden = self.actor(x.unsqueeze(1), self.hidden)
         logits = logits[:, 0]  # [B, n, N_a]
         if self.deterministic:

@@ -74,7 +74,7 @@ class RecurrentLearner:
         self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
 
     def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
-        return RecurrentPolicy(self.actor, self.spec, deterministic, seed, name=self.name, featurise=self.features)
+        return RecurrentPolicy(self.actor, self.spec, deterministic, self.features, seed, name=self.name)
 
     def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """Agent inputs [B, T+1, n, in]: featurised obs, last action (none at t = 0), agent id."""

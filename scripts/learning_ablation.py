@@ -2,6 +2,7 @@
 
     python scripts/learning_ablation.py train [--jobs 2] [--only NAME ...]   # runs (resumable), niced
     python scripts/learning_ablation.py table                               # results/learning_ablation.{md,csv}
+    python scripts/learning_ablation.py export                              # median seeds -> pretrained/
 
 Each variant is a learner and its ``--set`` settings; the FMASAC rows add one change at a time to the
 paper's settings. Every run keeps a weights-only checkpoint every 100k steps, and the table evaluates
@@ -13,7 +14,6 @@ table is typed by hand: it is read from the run folders' config.yaml and checkpo
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import subprocess
@@ -161,17 +161,10 @@ def fmt(rs: list[dict], key: str, digits: int) -> str:
 
 
 def differences_from_paper(algo: str, folder: Path) -> dict:
-    """The settings of a run folder's config.yaml that differ from ``<algo>-paper``'s (bookkeeping aside)."""
-    import yaml
-
+    """The settings of a run folder that differ from ``<algo>-paper``'s (budget and bookkeeping aside)."""
     from swarmtrack.train import RunSpec
 
-    recorded = yaml.safe_load((folder / "config.yaml").read_text())
-    paper = RunSpec.from_settings(f"{algo}-paper", SCENARIO, 0, {})
-    ours = {**recorded["algo_config"], **recorded["train"]}
-    theirs = {**dataclasses.asdict(paper.algo_config), **dataclasses.asdict(paper.train)}
-    skip = {"total_steps", *BOOKKEEPING}
-    return {k: v for k, v in ours.items() if k not in skip and theirs.get(k) != v}
+    return RunSpec.load(folder).differences(RunSpec.from_settings(f"{algo}-paper", SCENARIO, 0, {}))
 
 
 def check_defaults() -> None:
@@ -268,13 +261,56 @@ def table() -> None:
     print("\n".join(lines))
 
 
+# rows whose median seed (by success at the last milestone) goes to pretrained/, under these names
+EXPORTS = {"+ SER relabelled, 1M steps (fmasac defaults)": "fmasac_3v3_defaults",
+           "mappo + body, 64 episodes/rollout": "mappo_3v3_body"}
+
+
+def export(dest: Path) -> None:
+    """The median seed of each EXPORTS row, at its last milestone, as a pretrained folder, checked on new
+    episodes; pretrained/README.md and checks.json list it beside the grid's."""
+    from swarmtrack.eval import EVAL_SEED
+    from swarmtrack.eval.evaluate import evaluate
+    from swarmtrack.experiments.pretrained import check_policy, export_policy, write_index
+    from swarmtrack.train import load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_steps
+
+    checks = []
+    for name, target in EXPORTS.items():
+        milestone = VARIANTS[name][1]
+        ranked = []
+        for seed in SEEDS:
+            folder = run_dir(name, seed)
+            ckpt = checkpoint_at(folder, milestone) if (folder / "config.yaml").exists() else None
+            if ckpt is not None:
+                ranked.append((heldout(folder, ckpt)["success"], seed, folder, ckpt))
+        if not ranked:
+            print(f"{name}: no seed has reached {milestone:,} steps yet")
+            continue
+        ranked.sort()
+        _, seed, folder, ckpt = ranked[(len(ranked) - 1) // 2]  # the lower median for an even count
+        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
+        record = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,
+                          policy_name=str(folder), episodes=100, seed=EVAL_SEED)
+        out = export_policy(folder, dest / target, ckpt, record)
+        checks.append({**check_policy(out), "seeds_in_row": len(ranked), "env_steps": checkpoint_steps(ckpt),
+                       "state": "finished", "row": "results/learning_ablation.md"})
+        print(f"exported {name} seed {seed} -> {out}")
+    write_index(dest, checks)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["train", "table"])
+    ap.add_argument("stage", choices=["train", "table", "export"])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", nargs="*")
     args = ap.parse_args()
-    train(args.only, args.jobs) if args.stage == "train" else table()
+    if args.stage == "train":
+        train(args.only, args.jobs)
+    elif args.stage == "table":
+        table()
+    else:
+        export(ROOT / "pretrained")
 
 
 if __name__ == "__main__":

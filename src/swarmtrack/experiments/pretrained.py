@@ -69,6 +69,7 @@ def check_policy(folder: Path, episodes: int = 100, seed: int = CHECK_SEED) -> d
                      policy_name=str(folder), episodes=episodes, seed=seed)
     table = json.loads((folder / "eval.json").read_text())
     return {"policy": folder.name, "scenario": spec.scenario, "algo": spec.algo, "seed": spec.seed,
+            "settings": spec.settings_name(),
             "table_success": table["success_rate"], "table_episodes": table["episodes"],
             "new_success": fresh["success_rate"], "new_episodes": episodes, "new_seed": seed,
             "table_tracked": table["tracked_targets"], "new_tracked": fresh["tracked_targets"],
@@ -88,24 +89,42 @@ def export_all(grouped, dest_root: Path) -> list[Path]:
         folder = export_policy(run.folder, dest_root / f"{algo}_{scenario}", run.checkpoint,
                                None if run.finished else run.eval)
         checks.append({**check_policy(folder), "seeds_in_row": len(group), "env_steps": run.env_steps,
-                       "state": "finished" if run.finished else "in progress"})
+                       "state": "finished" if run.finished else "in progress", "row": "results/table5.csv"})
         written.append(folder)
-    if checks:
-        lines = ["# Pretrained policies", "",
-                 "Each folder is the final policy of the median seed of its row of `results/table5.csv`, made by "
-                 "`swarmtrack reproduce ... --stage aggregate`; for a row still *in progress* (no seed has "
-                 "finished its budget), the policy of the checkpoint that row was evaluated at, replaced once a "
-                 "seed finishes. Evaluate one with "
-                 "`swarmtrack evaluate pretrained/fmasac_3v3 --out eval.json --violins figure9.png` "
-                 "(greedy, 100 held-out episodes, evaluation seed 12345 unless `--seed`).", "",
-                 "| policy | scenario | training seed | env steps | success, table's episodes (seed 12345) "
-                 f"| success, new episodes (seed {CHECK_SEED}) | tracked targets (table / new) "
-                 "| mean return (table / new) |", "|---|---|---|---|---|---|---|---|"]
-        lines += [f"| `{c['policy']}` | {c['scenario']} | {c['seed']} "
-                  f"| {c['env_steps']:,}{' (in progress)' if c['state'] != 'finished' else ''} "
-                  f"| {c['table_success']:.3f} "
-                  f"| {c['new_success']:.3f} | {c['table_tracked']:.2f} / {c['new_tracked']:.2f} "
-                  f"| {c['table_return']:.1f} / {c['new_return']:.1f} |" for c in checks]
-        written.append(atomic_write_bytes(dest_root / "README.md", ("\n".join(lines) + "\n").encode()))
-        written.append(atomic_write_bytes(dest_root / "checks.json", (json.dumps(checks, indent=1) + "\n").encode()))
-    return written
+    return written + write_index(dest_root, checks)
+
+
+def write_index(dest_root: Path, checks: list[dict[str, Any]]) -> list[Path]:
+    """pretrained/README.md and checks.json: these checks, and the earlier ones of other folders still there."""
+    dest_root = Path(dest_root)
+    if not checks:
+        return []
+    index = dest_root / "checks.json"
+    names = {c["policy"] for c in checks}
+    from ..train import RunSpec
+
+    kept = [c for c in (json.loads(index.read_text()) if index.exists() else [])
+            if c["policy"] not in names and (dest_root / c["policy"]).is_dir()]
+    for c in kept:  # written before checks named their settings
+        c.setdefault("settings", RunSpec.load(dest_root / c["policy"]).settings_name())
+        c.setdefault("row", "results/table5.csv")
+    checks = kept + checks
+    lines = ["# Pretrained policies", "",
+             "Each folder is the final policy of the median seed of a row of the table it names, made by "
+             "`swarmtrack reproduce ... --stage aggregate` (`results/table5.csv`) or "
+             "`python scripts/learning_ablation.py export` (`results/learning_ablation.md`); for a row still *in "
+             "progress* (no seed has finished its budget), the policy of the checkpoint that row was evaluated "
+             "at, replaced once a seed finishes. Evaluate one with "
+             "`swarmtrack evaluate pretrained/fmasac_3v3 --out eval.json --violins figure9.png` "
+             "(greedy, 100 held-out episodes, evaluation seed 12345 unless `--seed`).", "",
+             "| policy | scenario | settings | training seed | env steps | success, table's episodes (seed 12345) "
+             f"| success, new episodes (seed {CHECK_SEED}) | tracked targets (table / new) "
+             "| mean return (table / new) | row of |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| `{c['policy']}` | {c['scenario']} | {c['settings']} | {c['seed']} "
+              f"| {c['env_steps']:,}{' (in progress)' if c['state'] != 'finished' else ''} "
+              f"| {c['table_success']:.3f} "
+              f"| {c['new_success']:.3f} | {c['table_tracked']:.2f} / {c['new_tracked']:.2f} "
+              f"| {c['table_return']:.1f} / {c['new_return']:.1f} | {c.get('row', 'results/table5.csv')} |"
+              for c in checks]
+    return [atomic_write_bytes(dest_root / "README.md", ("\n".join(lines) + "\n").encode()),
+            atomic_write_bytes(index, (json.dumps(checks, indent=1) + "\n").encode())]

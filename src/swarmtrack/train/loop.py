@@ -41,6 +41,8 @@ LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it whe
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
 LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0}
 LEGACY_TRAIN_SETTINGS = {"relabel_ser": False}
+BOOKKEEPING_SETTINGS = frozenset({"total_steps", "eval_interval", "eval_episodes", "checkpoint_interval",
+                                  "keep_checkpoints", "save_buffer", "threads"})
 
 
 class RunBusyError(ValueError):
@@ -94,6 +96,26 @@ class RunSpec:
                   "algo_config": dataclasses.asdict(self.algo_config), "train": dataclasses.asdict(self.train),
                   "provenance": provenance()}
         return yaml.safe_dump(record, sort_keys=False)
+
+    def differences(self, other: RunSpec) -> dict[str, Any]:
+        """This run's learner and training settings that differ from ``other``'s (values of this one),
+        leaving out the budget and bookkeeping (evaluation, checkpoints, threads)."""
+        ours = {**dataclasses.asdict(self.algo_config), **dataclasses.asdict(self.train)}
+        theirs = {**dataclasses.asdict(other.algo_config), **dataclasses.asdict(other.train)}
+        return {k: v for k, v in ours.items() if k not in BOOKKEEPING_SETTINGS and theirs.get(k) != v}
+
+    def settings_name(self) -> str:
+        """Which registry settings this run used: the learner's defaults, its paper settings, or custom."""
+        learner, _, variant = self.algo.replace("-paper", "").partition("-")  # fmasac, no-ser
+        base = "-".join(filter(None, (learner, variant)))
+        for name in (base, "-".join(filter(None, (learner, "paper", variant)))):
+            try:
+                reference = RunSpec.from_settings(name, self.scenario, self.seed, {})
+            except ValueError:
+                continue
+            if not self.differences(reference):
+                return "paper" if "-paper" in name else "defaults"
+        return "custom"
 
     @classmethod
     def from_settings(cls, algo: str, scenario: str, seed: int, settings: dict[str, Any],

@@ -136,6 +136,8 @@ def test_the_paper_settings_are_one_flag_away():
     assert (ours.algo_config.obs_frame, ours.algo_config.actor_lr, ours.algo_config.target_entropy_fraction) == (
         "body", 1e-3, 0.3)
     assert (ours.train.updates_per_episode, ours.train.batch_size, ours.train.relabel_ser) == (1.0, 32, True)
+    assert RunSpec.from_settings("mappo", "3v3", 0, {}).train.num_envs == 64
+    assert RunSpec.from_settings("mappo-paper", "3v3", 0, {}).train.num_envs == 16
     for algo in ("masac", "maddpg", "mappo"):
         assert RunSpec.from_settings(f"{algo}-paper", "3v3", 0, {}).algo_config.obs_frame == "world"
         assert RunSpec.from_settings(algo, "3v3", 0, {}).algo_config.obs_frame == "body"

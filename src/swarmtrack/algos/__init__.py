@@ -36,8 +36,8 @@ ALGOS: dict[str, AlgoEntry] = {
                                about="ablation: SER weight kappa = 0 throughout training"),
     "masac": AlgoEntry(MASAC, MASACConfig, about="per-agent centralised soft critics, no mixer (paper 3.2)"),
     "maddpg": AlgoEntry(MADDPG, MADDPGConfig, about="centralised critics, straight-through Gumbel-softmax actors"),
-    "mappo": AlgoEntry(MAPPO, MAPPOConfig, train_overrides={"num_envs": 16},
-                       about="on-policy: clipped surrogate, GAE, centralised V(s); 16 fresh episodes a batch"),
+    "mappo": AlgoEntry(MAPPO, MAPPOConfig, train_overrides={"num_envs": 64},  # ours: measured better than 16
+                       about="on-policy: clipped surrogate, GAE, centralised V(s); 64 fresh episodes a batch"),
     # the paper's settings, one flag away
     "fmasac-paper": AlgoEntry(FMASAC, FMASACConfig, PAPER_SOFT, train_overrides=PAPER_TRAIN,
                               about="FMASAC with the paper's Table 4 settings"),

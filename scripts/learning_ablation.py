@@ -62,11 +62,10 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
 TRAIN_ORDER = (("+ SER relabelled, 1M steps (fmasac defaults)", (0, 1, 2)),
-               ("mappo + body, 64 episodes/rollout", (1, 2)),
-               ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)), ("+ SER relabelled", (3, 4)),
+               ("mappo + body, 64 episodes/rollout", (1, 2)), ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)),
                ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)), ("+ actor lr 1e-3", (0,)),
-               ("defaults + td_lambda 0.9", (0,)), ("defaults + reward scale 0.1", (0,)),
-               ("+ 1 update/episode, batch 32", (1, 2)))
+               ("+ SER relabelled", (3, 4)), ("defaults + td_lambda 0.9", (0,)),
+               ("defaults + reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)))
 BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 # paper-settings rows of the committed reproduction grid: its folder's algo -> today's name of those settings
@@ -263,7 +262,7 @@ def table() -> None:
 
 # rows whose median seed (by success at the last milestone) goes to pretrained/, under these names
 EXPORTS = {"+ SER relabelled, 1M steps (fmasac defaults)": "fmasac_3v3_defaults",
-           "mappo + body, 64 episodes/rollout": "mappo_3v3_body"}
+           "mappo + body, 64 episodes/rollout": "mappo_3v3_defaults"}
 
 
 def export(dest: Path) -> None:

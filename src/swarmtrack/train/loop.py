@@ -41,6 +41,7 @@ LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it whe
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
 LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0}
 LEGACY_TRAIN_SETTINGS = {"relabel_ser": False}
+OFF_POLICY_SETTINGS = frozenset({"batch_size", "buffer_size", "updates_per_episode", "relabel_ser"})  # replay only
 BOOKKEEPING_SETTINGS = frozenset({"total_steps", "eval_interval", "eval_episodes", "checkpoint_interval",
                                   "keep_checkpoints", "save_buffer", "threads"})
 
@@ -99,10 +100,13 @@ class RunSpec:
 
     def differences(self, other: RunSpec) -> dict[str, Any]:
         """This run's learner and training settings that differ from ``other``'s (values of this one),
-        leaving out the budget and bookkeeping (evaluation, checkpoints, threads)."""
+        leaving out the budget, bookkeeping (evaluation, checkpoints, threads) and, for an on-policy
+        learner, the replay settings it never reads."""
         ours = {**dataclasses.asdict(self.algo_config), **dataclasses.asdict(self.train)}
         theirs = {**dataclasses.asdict(other.algo_config), **dataclasses.asdict(other.train)}
-        return {k: v for k, v in ours.items() if k not in BOOKKEEPING_SETTINGS and theirs.get(k) != v}
+        on_policy = not algo_entry(self.algo).learner.off_policy
+        unread = BOOKKEEPING_SETTINGS | (OFF_POLICY_SETTINGS if on_policy else frozenset())
+        return {k: v for k, v in ours.items() if k not in unread and theirs.get(k) != v}
 
     def settings_name(self) -> str:
         """Which registry settings this run used: the learner's defaults, its paper settings, or custom."""

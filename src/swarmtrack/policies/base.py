@@ -65,6 +65,19 @@ def pursuit_heading(rel: np.ndarray, target_heading: np.ndarray, heading: np.nda
     return np.arctan2(unit[..., 1], unit[..., 0]) + side * excess
 
 
+def avoid_crowding(desired: np.ndarray, busy: np.ndarray, mate_rel: np.ndarray, mate_seen: np.ndarray,
+                   cfg: EnvConfig) -> np.ndarray:
+    """``desired`` [B, n], except that a UAV not ``busy`` (pursuing) with a teammate it sees inside the safe
+    distance turns straight away from the nearest one; ``mate_rel`` [B, n, n-1, 2] is teammate minus self."""
+    if cfg.n_uavs == 1:
+        return desired
+    dist = np.where(mate_seen, np.sqrt((mate_rel**2).sum(-1)), np.inf)
+    nearest = dist.argmin(-1)
+    crowd = ~busy & (np.take_along_axis(dist, nearest[..., None], -1)[..., 0] < cfg.safe_distance)
+    away = -np.take_along_axis(mate_rel, nearest[..., None, None], -2)[..., 0, :]
+    return np.where(crowd, np.arctan2(away[..., 1], away[..., 0]), desired)
+
+
 def intercept_time(rel: np.ndarray, target_heading: np.ndarray, cfg: EnvConfig) -> np.ndarray:
     """Seconds until a UAV flying straight at full speed can meet a target holding its heading.
 

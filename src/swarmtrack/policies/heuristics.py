@@ -15,7 +15,7 @@ from scipy.optimize import linear_sum_assignment
 from ..env.config import EnvConfig
 from ..env.core import check_seed
 from ..env.observations import ObsLayout
-from .base import intercept_time, pursuit_heading, ring_search_heading, steer
+from .base import avoid_crowding, intercept_time, pursuit_heading, ring_search_heading, steer
 
 
 class RandomPolicy:
@@ -79,15 +79,7 @@ class GreedyPolicy:
         th = np.take_along_axis(t_heading, choice[..., None], -1)[..., 0]
         desired = np.where(pursue, pursuit_heading(rel, th, heading, cfg),
                            ring_search_heading(xy, cfg, self.search_radius))
-        if cfg.n_uavs == 1:
-            return steer(heading, desired, cfg)
-        # turn away from a teammate inside the safe distance while searching
-        m_dist = np.where(mate_seen, np.sqrt((m_rel**2).sum(-1)), np.inf)
-        nearest = m_dist.argmin(-1)
-        crowd = ~pursue & (np.take_along_axis(m_dist, nearest[..., None], -1)[..., 0] < cfg.safe_distance)
-        away = -np.take_along_axis(m_rel, nearest[..., None, None], -2)[..., 0, :]
-        desired = np.where(crowd, np.arctan2(away[..., 1], away[..., 0]), desired)
-        return steer(heading, desired, cfg)
+        return steer(heading, avoid_crowding(desired, pursue, m_rel, mate_seen, cfg), cfg)
 
 
 class OraclePolicy:

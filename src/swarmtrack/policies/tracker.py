@@ -9,7 +9,7 @@ import numpy as np
 
 from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
-from .base import pursuit_heading, ring_search_heading, steer
+from .base import avoid_crowding, pursuit_heading, ring_search_heading, steer
 
 NEVER = 1 << 40  # "steps since seen" of a target slot not seen this episode
 SEARCH_BINS = 16  # bearings a searching UAV chooses among
@@ -174,10 +174,4 @@ class TrackerPolicy:
             search = np.where(any_left, guided, search)
         self.t += 1
         desired = np.where(pursue, pursuit_heading(g_rel, g_heading, heading, cfg), search)
-        if cfg.n_uavs > 1:  # searching: turn away from a teammate inside the safe distance
-            m_dist = np.where(mate_seen, np.sqrt((m_rel**2).sum(-1)), np.inf)
-            nearest = m_dist.argmin(-1)
-            crowd = ~pursue & (np.take_along_axis(m_dist, nearest[..., None], -1)[..., 0] < cfg.safe_distance)
-            away = -np.take_along_axis(m_rel, nearest[..., None, None], -2)[..., 0, :]
-            desired = np.where(crowd, np.arctan2(away[..., 1], away[..., 0]), desired)
-        return steer(heading, desired, cfg)
+        return steer(heading, avoid_crowding(desired, pursue, m_rel, mate_seen, cfg), cfg)

@@ -22,6 +22,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=EVAL_SEED)
     args = parser.parse_args()
+    prov = provenance()  # before writing anything, so that a clean tree is not reported dirty by our own outputs
     rows = []
     for scenario in SCENARIOS:
         cfg = make_config(scenario)
@@ -41,7 +42,6 @@ def main() -> None:
     writer.writeheader()
     writer.writerows(rows)
     atomic_write_bytes("results/heuristics.csv", buf.getvalue().encode())
-    prov = provenance()
     lines = [f"# Untrained policies on the six presets ({args.episodes} episodes each, evaluation seed {args.seed})",
              "", f"Made by `python scripts/heuristic_baselines.py` at commit {prov['commit']} on "
              f"{prov['machine']['cpu']} ({prov['machine']['cores']} cores).", "",

@@ -147,7 +147,9 @@ def heldout(folder: Path, ckpt: Path) -> dict:
     m = run_episodes(policy, spec.env_config, episodes=100, seed=EVAL_SEED)
     out = {"success": m.success_rate, "return": float(m.returns.mean())}
     cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps(out))
+    from swarmtrack.io import atomic_write_bytes
+
+    atomic_write_bytes(cache, json.dumps(out).encode())
     return out
 
 
@@ -249,14 +251,18 @@ def table() -> None:
     lines += [f"| reachability bound | {bound:.3f} | |", ""]
     lines += ["Machine: " + os.uname().nodename.split(".")[0] + f" ({os.cpu_count()} cores), one torch thread per "
               "run, two runs side by side under nice; minutes are training wall time from metrics.csv."]
-    out = ROOT / "results"
-    (out / "learning_ablation.md").write_text("\n".join(lines) + "\n")
     import csv
+    import io
 
-    with open(out / "learning_ablation.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, ["variant", "algo", "seed", "milestone", "checkpoint", "success", "return"])
-        w.writeheader()
-        w.writerows(csv_rows)
+    from swarmtrack.io import atomic_write_bytes
+
+    out = ROOT / "results"
+    atomic_write_bytes(out / "learning_ablation.md", ("\n".join(lines) + "\n").encode())
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, ["variant", "algo", "seed", "milestone", "checkpoint", "success", "return"])
+    w.writeheader()
+    w.writerows(csv_rows)
+    atomic_write_bytes(out / "learning_ablation.csv", buf.getvalue().encode())
     print("\n".join(lines))
 
 

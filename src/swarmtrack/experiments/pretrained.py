@@ -96,13 +96,13 @@ def export_all(grouped, dest_root: Path) -> list[Path]:
 
 def write_index(dest_root: Path, checks: list[dict[str, Any]]) -> list[Path]:
     """pretrained/README.md and checks.json: these checks, and the earlier ones of other folders still there."""
+    from ..train import RunSpec
+
     dest_root = Path(dest_root)
     if not checks:
         return []
     index = dest_root / "checks.json"
     names = {c["policy"] for c in checks}
-    from ..train import RunSpec
-
     kept = [c for c in (json.loads(index.read_text()) if index.exists() else [])
             if c["policy"] not in names and (dest_root / c["policy"]).is_dir()]
     for c in kept:  # written before checks named their settings
@@ -124,7 +124,7 @@ def write_index(dest_root: Path, checks: list[dict[str, Any]]) -> list[Path]:
               f"| {c['env_steps']:,}{' (in progress)' if c['state'] != 'finished' else ''} "
               f"| {c['table_success']:.3f} "
               f"| {c['new_success']:.3f} | {c['table_tracked']:.2f} / {c['new_tracked']:.2f} "
-              f"| {c['table_return']:.1f} / {c['new_return']:.1f} | {c.get('row', 'results/table5.csv')} |"
+              f"| {c['table_return']:.1f} / {c['new_return']:.1f} | {c['row']} |"
               for c in checks]
     return [atomic_write_bytes(dest_root / "README.md", ("\n".join(lines) + "\n").encode()),
             atomic_write_bytes(index, (json.dumps(checks, indent=1) + "\n").encode())]

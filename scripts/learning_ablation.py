@@ -33,14 +33,20 @@ MILESTONES = (300_000, 1_005_000)
 # The paper's settings (Table 4 and the inputs as the environment gives them), written out in full so
 # that a run means the same whatever the package's defaults are when it starts.
 PAPER = {"obs_frame": "world", "target_entropy_fraction": None, "actor_lr": 1e-4, "reward_scale": 1.0,
-         "updates_per_episode": 0.5, "batch_size": 64, "num_envs": 8, "relabel_ser": False}
-MAPPO_PAPER = {"obs_frame": "world", "reward_scale": 1.0, "num_envs": 16}
+         "updates_per_episode": 0.5, "batch_size": 64, "num_envs": 8, "relabel_ser": False,
+         "target_memory": False, "credit": "team"}
+MAPPO_PAPER = {"obs_frame": "world", "reward_scale": 1.0, "num_envs": 16, "target_memory": False, "credit": "team"}
 BODY = {**PAPER, "obs_frame": "body"}
 ENTROPY = {**BODY, "target_entropy_fraction": 0.3}
 ACTOR_LR = {**ENTROPY, "actor_lr": 1e-3}
 UPDATES = {**ACTOR_LR, "updates_per_episode": 1.0, "batch_size": 32}
 
-RELABEL = {**UPDATES, "relabel_ser": True}  # = today's fmasac defaults (checked by the table stage)
+RELABEL = {**UPDATES, "relabel_ser": True}
+MEMORY = {**RELABEL, "target_memory": True}
+MAPPO_BODY64 = {**MAPPO_PAPER, "obs_frame": "body", "num_envs": 64}
+MAPPO_MEMORY = {**MAPPO_BODY64, "target_memory": True}
+INDIVIDUAL = {**RELABEL, "credit": "individual"}  # = today's fmasac defaults (checked by the table stage)
+MAPPO_INDIVIDUAL = {**MAPPO_BODY64, "credit": "individual"}  # = today's mappo defaults
 
 # name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above
 # ("+ no SER" replaces the SER reward altogether, as the paper's fmasac-no-ser ablation does).
@@ -52,17 +58,36 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ 1 update/episode, batch 32": ("fmasac", 300_000, UPDATES),
     "+ no SER": ("fmasac", 300_000, {**UPDATES, "use_ser": False}),
     "+ SER relabelled": ("fmasac", 300_000, RELABEL),
-    "+ SER relabelled, 1M steps (fmasac defaults)": ("fmasac", 1_005_000, RELABEL),
+    "+ SER relabelled, 1M steps": ("fmasac", 1_005_000, RELABEL),
+    "+ SER relabelled, target memory": ("fmasac", 1_005_000, MEMORY),
+    "+ individual credit": ("fmasac", 1_005_000, INDIVIDUAL),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "defaults + td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
     "defaults + reward scale 0.1": ("fmasac", 300_000, {**RELABEL, "reward_scale": 0.1}),
     "mappo + body frame": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body"}),
-    "mappo + body, 64 episodes/rollout": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "num_envs": 64}),
+    "mappo + body, 64 episodes/rollout": ("mappo", 1_005_000, MAPPO_BODY64),
+    "mappo + body, 64/rollout, target memory": ("mappo", 1_005_000, MAPPO_MEMORY),
+    "mappo + memory, entropy 0.003": ("mappo", 1_005_000, {**MAPPO_MEMORY, "entropy_coef": 0.003}),
+    "mappo + memory, 128 episodes/rollout": ("mappo", 1_005_000, {**MAPPO_MEMORY, "num_envs": 128}),
+    "mappo + memory, 5 epochs": ("mappo", 1_005_000, {**MAPPO_MEMORY, "ppo_epochs": 5}),
+    "mappo + memory, gamma 0.95": ("mappo", 1_005_000, {**MAPPO_MEMORY, "gamma": 0.95}),
+    "mappo + body, 64/rollout, individual credit": ("mappo", 1_005_000, MAPPO_INDIVIDUAL),
+    "mappo defaults + target memory": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "target_memory": True}),
+    "mappo defaults + entropy 0.003": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "entropy_coef": 0.003}),
     "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
-TRAIN_ORDER = (("+ SER relabelled, 1M steps (fmasac defaults)", (0, 1, 2)),
-               ("mappo + body, 64 episodes/rollout", (1, 2)), ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)),
+TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
+               ("mappo defaults + target memory", (0,)), ("mappo defaults + entropy 0.003", (0,)),
+               ("+ individual credit", (2, 3, 4)),
+               ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
+               ("+ SER relabelled, target memory", (1, 2, 3, 4)),
+               ("mappo + body, 64/rollout, target memory", (1, 2, 3, 4)),
+               ("mappo + memory, entropy 0.003", (0,)), ("mappo + memory, 128 episodes/rollout", (0,)),
+               ("mappo + body, 64/rollout, individual credit", (0, 1, 2)),
+               ("mappo + memory, 5 epochs", (0,)), ("mappo + memory, gamma 0.95", (0,)),
+               ("+ SER relabelled, 1M steps", (0, 1, 2, 3, 4)),
+               ("mappo + body, 64 episodes/rollout", (1, 2, 3, 4)), ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)),
                ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)), ("+ actor lr 1e-3", (0,)),
                ("+ SER relabelled", (3, 4)), ("defaults + td_lambda 0.9", (0,)),
                ("defaults + reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)))
@@ -76,8 +101,12 @@ def slug(name: str) -> str:
     return "".join(c if c.isalnum() else "-" for c in name).strip("-").replace("--", "-")
 
 
+# rows renamed after their runs started keep their folders' names
+FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults"}
+
+
 def run_dir(name: str, seed: int) -> Path:
-    return RUNS / f"{slug(name)}_seed{seed}"
+    return RUNS / f"{FOLDERS.get(name, slug(name))}_seed{seed}"
 
 
 def train_command(name: str, seed: int) -> list[str]:
@@ -98,6 +127,12 @@ def finished(name: str, seed: int) -> bool:
     return ckpt is not None and checkpoint_steps(ckpt) >= VARIANTS[name][1]
 
 
+def training_now(name: str, seed: int) -> bool:
+    """Whether some process (an earlier queue's) is training this run folder now."""
+    out = subprocess.run(["pgrep", "-f", f"{run_dir(name, seed)} "], capture_output=True, text=True).stdout
+    return bool(out.split())
+
+
 def running_trainings() -> int:
     out = subprocess.run(["pgrep", "-f", "swarmtrack train"], capture_output=True, text=True).stdout
     return len(out.split())
@@ -105,7 +140,7 @@ def running_trainings() -> int:
 
 def train(only: list[str] | None, jobs: int) -> None:
     queue = [(n, s) for n, seeds in TRAIN_ORDER for s in seeds
-             if (not only or n in only or slug(n) in only) and not finished(n, s)]
+             if (not only or n in only or slug(n) in only) and not finished(n, s) and not training_now(n, s)]
     RUNS.mkdir(parents=True, exist_ok=True)
 
     slot = threading.Lock()
@@ -142,10 +177,13 @@ def heldout(folder: Path, ckpt: Path) -> dict:
 
     cache = RUNS / "evals" / f"{folder.name}_{ckpt.name}.json"
     if cache.exists():
-        return json.loads(cache.read_text())
+        cached = json.loads(cache.read_text())
+        if "tracked_targets" in cached:  # older caches lack it: evaluated again below
+            return cached
     spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
     m = run_episodes(policy, spec.env_config, episodes=100, seed=EVAL_SEED)
-    out = {"success": m.success_rate, "return": float(m.returns.mean())}
+    out = {"success": m.success_rate, "return": float(m.returns.mean()),
+           "tracked_targets": float(m.tracked_targets.mean())}
     cache.parent.mkdir(parents=True, exist_ok=True)
     from swarmtrack.io import atomic_write_bytes
 
@@ -173,7 +211,7 @@ def check_defaults() -> None:
     from swarmtrack.train import RunSpec
 
     spec = RunSpec.from_settings("fmasac", SCENARIO, 0, {})
-    for key, value in RELABEL.items():
+    for key, value in INDIVIDUAL.items():
         actual = getattr(spec.algo_config, key, getattr(spec.train, key, None))
         if actual != value:
             raise SystemExit(f"RELABEL[{key!r}] = {value!r} but the fmasac default is {actual!r}")
@@ -204,7 +242,8 @@ def table() -> None:
              "cell: that milestone was not run. Minutes are under load (two runs side by side, and often more "
              "work beside them), not a speed.", "",
              "| variant | settings that differ from the paper's | seeds | success at 300k | success at 1M | "
-             "return at 300k | return at 1M | train min/run |", "|---|---|---|---|---|---|---|---|"]
+             "return at 300k | return at 1M | targets tracked at 1M (of 3) | train min/run |",
+             "|---|---|---|---|---|---|---|---|---|"]
     csv_rows = []
     for name, (algo, _steps, _settings) in VARIANTS.items():
         cells = {m: [] for m in MILESTONES}
@@ -231,6 +270,7 @@ def table() -> None:
         lines.append(f"| {name} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
                      f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
                      f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "
+                     f"{fmt(cells[1_005_000], 'tracked_targets', 2)} | "
                      + (f"{np.mean(done):.1f} |" if done else " |"))
     lines += ["", "The paper's settings at the full budget, from the reproduction grid's runs "
               "(`results/grid/3v3_<algo>_seed<N>/eval.json`: the same 100 held-out episodes; trained before "
@@ -243,12 +283,13 @@ def table() -> None:
             seeds = " ".join(p.parent.name.rsplit("seed", 1)[1] for p in evals)
             lines.append(f"| {label} | {seeds} | {fmt([{'success': r['success_rate']} for r in rs], 'success', 3)}"
                          f" | {fmt([{'return': r['mean_return']} for r in rs], 'return', 0)} |")
-    lines += ["", "References on the same episodes:", "", "| policy | success | return |", "|---|---|---|"]
+    lines += ["", "References on the same episodes:", "", "| policy | success | return | targets tracked (of 3) |",
+              "|---|---|---|---|"]
     for name in REFERENCES:
         m = run_episodes(make_policy(name, cfg, seed=0), cfg, episodes=100, seed=EVAL_SEED)
-        lines.append(f"| {name} | {m.success_rate:.3f} | {m.returns.mean():.1f} |")
+        lines.append(f"| {name} | {m.success_rate:.3f} | {m.returns.mean():.1f} | {m.tracked_targets.mean():.2f} |")
         bound = m.reachability_bound
-    lines += [f"| reachability bound | {bound:.3f} | |", ""]
+    lines += [f"| reachability bound | {bound:.3f} | | |", ""]
     lines += ["Machine: " + os.uname().nodename.split(".")[0] + f" ({os.cpu_count()} cores), one torch thread per "
               "run, two runs side by side under nice; minutes are training wall time from metrics.csv."]
     import csv
@@ -259,7 +300,8 @@ def table() -> None:
     out = ROOT / "results"
     atomic_write_bytes(out / "learning_ablation.md", ("\n".join(lines) + "\n").encode())
     buf = io.StringIO()
-    w = csv.DictWriter(buf, ["variant", "algo", "seed", "milestone", "checkpoint", "success", "return"])
+    w = csv.DictWriter(buf, ["variant", "algo", "seed", "milestone", "checkpoint", "success", "return",
+                             "tracked_targets"])
     w.writeheader()
     w.writerows(csv_rows)
     atomic_write_bytes(out / "learning_ablation.csv", buf.getvalue().encode())

@@ -15,10 +15,11 @@ def random_batch(spec: EnvSpec, B: int = 4, seed: int = 0) -> dict[str, torch.Te
     """A batch of B random whole episodes shaped like the replay buffer's."""
     g = torch.Generator().manual_seed(seed)
     T, n = spec.episode_limit, spec.n_agents
-    return {"obs": torch.randn(B, T + 1, n, spec.obs_dim, generator=g),
-            "state": torch.randn(B, T + 1, spec.state_dim, generator=g),
-            "actions": torch.randint(0, spec.n_actions, (B, T, n), generator=g),
-            "reward": torch.randn(B, T, generator=g)}
+    batch = {"obs": torch.randn(B, T + 1, n, spec.obs_dim, generator=g),
+             "state": torch.randn(B, T + 1, spec.state_dim, generator=g),
+             "actions": torch.randint(0, spec.n_actions, (B, T, n), generator=g),
+             "agent_reward": torch.randn(B, T, n, generator=g)}
+    return {**batch, "reward": batch["agent_reward"].sum(-1)}  # the team reward is the UAVs' sum
 
 
 def params(module: torch.nn.Module) -> list[torch.Tensor]:

@@ -113,7 +113,7 @@ def test_agent_inputs_layout():
 
 # ---------------------------------------------------------------- the losses
 def test_soft_targets_by_hand_use_target_networks_and_exact_sums():
-    learner = FMASAC(SPEC, FMASACConfig(), seed=0)
+    learner = FMASAC(SPEC, FMASACConfig(credit="team"), seed=0)  # the paper's team target
     batch = random_batch()
     x = learner.inputs(batch)
     G = learner.soft_targets(x, batch)

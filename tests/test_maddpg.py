@@ -19,7 +19,7 @@ SPEC = EnvSpec(n_agents=3, n_actions=4, obs_dim=5, state_dim=7, episode_limit=5)
 
 
 def test_targets_by_brute_force():
-    learner = MADDPG(SPEC, MADDPGConfig(), seed=0)
+    learner = MADDPG(SPEC, MADDPGConfig(credit="team"), seed=0)  # the paper's: the team reward
     batch = random_batch()
     x = learner.inputs(batch)
     rng = torch.get_rng_state()

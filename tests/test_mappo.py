@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from helpers import random_batch as _random_batch
 
@@ -77,3 +78,40 @@ def test_same_seed_same_update():
 
 def random_batch(B: int = 4, seed: int = 0, spec: EnvSpec | None = None) -> dict[str, torch.Tensor]:
     return _random_batch(spec or SPEC, B, seed)
+
+
+def test_individual_credit_gives_each_uav_the_advantage_of_its_own_reward():
+    # agent 0 earns everything, agent 1 nothing: with team credit both get the same advantage, with
+    # individual credit agent 1's return is 0 and its advantage comes from its own value alone
+    batch = random_batch(B=3, seed=4)
+    own = torch.zeros(3, SPEC.episode_limit, 2)
+    own[..., 0] = batch["reward"]
+    batch["agent_reward"] = own
+    learner = MAPPO(SPEC, MAPPOConfig(credit="individual", ppo_epochs=1), seed=0)
+    values = learner.values(batch["state"])
+    assert values.shape == (3, SPEC.episode_limit + 1, 2)
+    # the per-UAV GAE is the single-stream GAE of each UAV's column
+    v = learner.value_norm.denormalize(values).detach()
+    adv = gae(own, v, 0.99, 0.95)
+    for i in range(2):
+        torch.testing.assert_close(adv[..., i], gae(own[..., i], v[..., i], 0.99, 0.95))
+    # agent 1 earned nothing: its advantages are pure bootstrapping on its own values
+    torch.testing.assert_close(adv[..., 1], gae(torch.zeros(3, SPEC.episode_limit), v[..., 1], 0.99, 0.95))
+    assert learner.update(batch)["losses/critic"] >= 0
+    team = MAPPO(SPEC, MAPPOConfig(credit="team"), seed=0)
+    assert team.values(batch["state"]).shape == (3, SPEC.episode_limit + 1)
+    with pytest.raises(ValueError, match="credit"):
+        MAPPOConfig(credit="mine")
+
+
+def test_agent_rewards_of_a_rollout_sum_to_the_team_reward():
+    from swarmtrack.env import make_config, vector_env
+    from swarmtrack.train.loop import env_spec
+    from swarmtrack.train.rollout import collect_episodes
+
+    cfg = make_config("3v3")
+    learner = MAPPO(env_spec(cfg), MAPPOConfig(hidden_dim=8), seed=0)
+    episodes, _ = collect_episodes(vector_env(cfg, num_envs=4, seed=2), learner.policy(False), np.full(4, 0.6))
+    assert episodes["agent_reward"].shape == (4, cfg.episode_limit, 3)
+    np.testing.assert_allclose(episodes["agent_reward"].sum(-1), episodes["reward"], atol=1e-4)
+    assert np.ptp(episodes["agent_reward"], axis=-1).max() > 0  # the UAVs' shares differ

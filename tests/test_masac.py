@@ -37,7 +37,7 @@ def test_critic_is_centralised_over_others_observations_and_actions():
 
 
 def test_targets_by_brute_force():
-    learner = MASAC(SPEC, MASACConfig(), seed=0)
+    learner = MASAC(SPEC, MASACConfig(credit="team"), seed=0)  # the paper's: the team reward
     batch = random_batch()
     x = learner.inputs(batch)
     state = learner.generator.get_state()
@@ -85,7 +85,7 @@ def test_same_seed_same_losses_and_checkpoint_round_trip():
 
 def test_single_agent_has_no_other_actions():
     spec = EnvSpec(n_agents=1, n_actions=3, obs_dim=4, state_dim=4, episode_limit=3)
-    learner = MASAC(spec, MASACConfig(), seed=0)
+    learner = MASAC(spec, MASACConfig(credit="team"), seed=0)
     g = torch.Generator().manual_seed(0)
     batch = {"obs": torch.randn(2, 4, 1, 4, generator=g), "state": torch.randn(2, 4, 4, generator=g),
              "actions": torch.randint(0, 3, (2, 3, 1), generator=g), "reward": torch.randn(2, 3, generator=g)}

@@ -22,7 +22,8 @@ class AlgoEntry:
 
 # The paper's settings as this project first implemented them (Table 4, world-frame inputs), for each
 # learner: what `<algo>-paper` restores over today's defaults. Measured in results/learning_ablation.md.
-PAPER_INPUTS = {"obs_frame": "world"}
+# (credit "team": every UAV learns from the team reward)
+PAPER_INPUTS = {"obs_frame": "world", "target_memory": False, "credit": "team"}
 PAPER_SOFT = {**PAPER_INPUTS, "target_entropy_fraction": None, "actor_lr": 1e-4}
 PAPER_TRAIN = {"relabel_ser": False}  # replayed rewards as collected
 FMASAC_TRAIN = {"updates_per_episode": 1.0, "batch_size": 32}  # ours; TrainConfig holds the paper's
@@ -51,7 +52,8 @@ ALGOS: dict[str, AlgoEntry] = {
                              about="MASAC with the paper's settings"),
     "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, PAPER_INPUTS, train_overrides=PAPER_TRAIN,
                               about="MADDPG with world-frame inputs and rewards replayed as collected"),
-    "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS, train_overrides={**PAPER_TRAIN, "num_envs": 16},
+    "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS,
+                             train_overrides={**PAPER_TRAIN, "num_envs": 16},
                              about="MAPPO with world-frame inputs (its published settings otherwise)"),
 }
 

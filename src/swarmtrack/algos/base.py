@@ -9,6 +9,7 @@ how the training loop must feed it.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -16,6 +17,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
+from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
 from ..nn import Featuriser, RecurrentAgentNet, agent_inputs
 from ..nn.features import FRAMES
@@ -33,15 +35,25 @@ class EnvSpec:
     n_targets: int | None = None
     """Targets in the tracking observation's layout; None for an observation the learner treats as
     opaque (no featurisation applies)."""
+    env: EnvConfig | None = None
+    """The tracking environment's parameters (the target memory dead-reckons with them); None for
+    another environment."""
 
     @property
     def input_dim(self) -> int:
         return self.obs_dim + self.n_actions + self.n_agents
 
-    def featuriser(self, frame: str) -> Featuriser:
+    def featuriser(self, frame: str, memory: bool = False) -> Featuriser:
         """The network input featurisation of this observation (nn/features.py)."""
         layout = None if self.n_targets is None else ObsLayout(self.n_agents, self.n_targets)
-        return Featuriser(frame, layout)
+        return Featuriser(frame, layout, memory=memory and layout is not None, env=self.env, obs_dim=self.obs_dim)
+
+    def for_networks(self, features: Featuriser) -> EnvSpec:
+        """The sizes the networks are built with: obs_dim becomes the featurised width."""
+        return dataclasses.replace(self, obs_dim=features.out_dim)
+
+
+CREDITS = ("team", "individual")
 
 
 def check_config(cfg: Any, checks: dict[str, bool]) -> None:
@@ -75,6 +87,17 @@ class LearnerConfig:
     """Network input featurisation (nn/features.py): "body" rotates the observation's world-frame
     vectors into each UAV's heading frame (ours; measured in results/learning_ablation.md), "world"
     feeds the observation as it is (the paper's setting)."""
+    target_memory: bool = False
+    """Append each UAV's memory of every target it has seen (last-seen position and heading,
+    dead-reckoned, as the tracker policy keeps it; nn/features.py) to its network inputs. Off by
+    default, as in the paper: measured in results/learning_ablation.md, it did not help (FMASAC 0.087
+    against 0.263 at 300k steps, seed 0; MAPPO 0.520 against 0.507 at 1M, seed 0)."""
+    credit: str = "individual"
+    """Whose reward trains each UAV: "individual" (ours), the UAV's own reward terms (tracking,
+    collision, boundary) plus an equal share of the SER term; "team", the team reward for every UAV
+    (the paper's). The team reward is their sum, so what leaves a UAV's learning signal is the other
+    UAVs' terms, which its own action barely moves: MAPPO 0.310 -> 0.586 at 300k steps (3 seeds,
+    results/learning_ablation.md). Each learner's file says how it uses it."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
@@ -84,7 +107,7 @@ class LearnerConfig:
                             "critic_lr": self.critic_lr > 0, "hidden_dim": self.hidden_dim >= 1,
                             "grad_clip": self.grad_clip > 0,
                             "reward_scale": 0 < self.reward_scale < float("inf"),
-                            "obs_frame": self.obs_frame in FRAMES})
+                            "obs_frame": self.obs_frame in FRAMES, "credit": self.credit in CREDITS})
 
 
 def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:
@@ -129,14 +152,17 @@ class RecurrentPolicy:
         self.generator = torch.Generator().manual_seed(int(seed))
         self.hidden: torch.Tensor | None = None
         self.last_action: torch.Tensor | None = None
+        self.feature_state: Any = None
 
     def reset(self, num_envs: int) -> None:
         self.hidden = self.actor.initial_state(num_envs * self.spec.n_agents)
         self.last_action = torch.full((num_envs, self.spec.n_agents), -1, dtype=torch.long)
+        self.feature_state = self.featurise.initial_state(num_envs)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
-        x = agent_inputs(self.featurise(torch.as_tensor(obs)), self.last_action, self.spec.n_actions)  # [B,n,in]
+        features, self.feature_state = self.featurise.step(torch.as_tensor(obs), self.feature_state)
+        x = agent_inputs(features, self.last_action, self.spec.n_actions)  # [B, n, in]
         logits, self.hidden = self.actor(x.unsqueeze(1), self.hidden)
         logits = logits[:, 0]  # [B, n, N_a]
         if self.deterministic:

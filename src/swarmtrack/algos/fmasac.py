@@ -5,6 +5,11 @@ equation. Because the mixer is linear in the per-agent Q_i and the policy is fac
 every expectation over joint actions is an exact sum over each agent's N_a actions: no action is
 sampled in any loss.
 
+With ``credit="team"`` (the paper's) the mixer's Q_tot is fitted to the team return. With
+``credit="individual"`` each Q_i is fitted to the UAV's own soft return (its own reward share and its
+own policy's entropy) and pi_i is improved against Q_i alone: Q_tot = sum_i Q_i then holds by
+construction, and the mixer is not used.
+
 Shapes: B episodes of T steps, n agents, A = N_a actions. ``obs [B, T+1, n, D]`` and
 ``state [B, T+1, S]`` include the state after the last step (for the time-limit bootstrap).
 """
@@ -51,8 +56,9 @@ class FMASACConfig(SoftConfig):
 def td_lambda_targets(reward: torch.Tensor, next_value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
     """G_t = r_t + gamma [(1 - lambda) V(s_{t+1}) + lambda G_{t+1}], with G_T = V(s_T) (eq. 22).
 
-    reward [B, T], next_value [B, T] = V(s_1) ... V(s_T). The episode ends by the time limit only, so
-    the last step bootstraps from V(s_T): a truncation is not a terminal state.
+    reward [B, T, ...], next_value [B, T, ...] = V(s_1) ... V(s_T) (trailing axes: one target per agent).
+    The episode ends by the time limit only, so the last step bootstraps from V(s_T): a truncation is
+    not a terminal state.
     """
     G = torch.empty_like(reward)
     g = next_value[:, -1]
@@ -69,23 +75,29 @@ class FMASAC(SoftActorCritic):
 
     def __init__(self, spec: EnvSpec, cfg: FMASACConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.init_actor_critic(spec, cfg, lambda: {  # + target copies of each
-            "critic": RecurrentAgentNet(spec.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru),
+        self.init_actor_critic(spec, cfg, lambda sizes: {  # + target copies of each
+            "critic": RecurrentAgentNet(sizes.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru),
             "mixer": LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)})
         self.init_temperature(spec, cfg)
+        self.individual = cfg.credit == "individual"
 
     @torch.no_grad()
     def soft_targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """TD(lambda) targets G [B, T] from the soft value of the next states (eq. 22-24).
 
         V(s) = sum_i w_i(s) <pi_i, Q_i> + b(s) + alpha sum_i H(pi_i), with the target critic, mixer and
-        actors; the expectation over each agent's actions is an exact sum.
+        actors; the expectation over each agent's actions is an exact sum. With individual credit, one
+        target per agent [B, T, n]: V_i = <pi_i, Q_i> + alpha H(pi_i) and the agent's own reward.
         """
         alpha = self.log_alpha.exp()
         q_next, _ = self.target_critic(x)  # [B, T+1, n, A]
         logits_next, _ = self.target_actor(x)
         pi_next = F.softmax(logits_next, -1)
         entropy_next = -(pi_next * F.log_softmax(logits_next, -1)).sum(-1)  # [B, T+1, n]
+        v_agent = (pi_next * q_next).sum(-1) + alpha * entropy_next  # [B, T+1, n]
+        if self.individual:
+            return td_lambda_targets(self.cfg.reward_scale * batch["agent_reward"], v_agent[:, 1:], self.cfg.gamma,
+                                     self.cfg.td_lambda)
         w_next, b_next = self.target_mixer.weights(batch["state"])  # [B, T+1, n], [B, T+1]
         v = (w_next * (pi_next * q_next).sum(-1)).sum(-1) + b_next + alpha * entropy_next.sum(-1)
         return td_lambda_targets(self.cfg.reward_scale * batch["reward"], v[:, 1:], self.cfg.gamma, self.cfg.td_lambda)
@@ -98,9 +110,14 @@ class FMASAC(SoftActorCritic):
         T = G.shape[1]
         q, _ = self.critic(x[:, :T])  # [B, T, n, A]
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)  # [B, T, n]
-        w, b = self.mixer.weights(batch["state"][:, :T])  # [B, T, n], [B, T]
-        q_tot = (w * q_taken).sum(-1) + b  # the mixer's forward, keeping w for the actor
-        loss = F.mse_loss(q_tot, G)
+        if self.individual:  # each Q_i against its own target; Q_tot = sum_i Q_i, w = 1
+            w = torch.ones_like(q_taken)
+            loss = F.mse_loss(q_taken, G)
+            q_tot = q_taken.sum(-1)
+        else:
+            w, b = self.mixer.weights(batch["state"][:, :T])  # [B, T, n], [B, T]
+            q_tot = (w * q_taken).sum(-1) + b  # the mixer's forward, keeping w for the actor
+            loss = F.mse_loss(q_tot, G)
         grad = gradient_step(self.critic_opt, loss, [*self.critic.parameters(), *self.mixer.parameters()],
                              self.cfg.grad_clip)
         return loss.detach(), grad, q_tot.detach(), q.detach(), w.detach()
@@ -128,5 +145,5 @@ class FMASAC(SoftActorCritic):
         self.updates += 1
         return {"losses/critic": float(critic_loss), "losses/actor": float(actor_loss),
                 "losses/alpha": float(alpha_loss), "alpha": self.alpha, "entropy": float(entropy),
-                "q_tot_mean": float(q_tot.mean()), "target_mean": float(G.mean()),
+                "q_tot_mean": float(q_tot.mean()), "target_mean": float((G.sum(-1) if self.individual else G).mean()),
                 "grad_norm/critic": float(critic_grad), "grad_norm/actor": float(actor_grad)}

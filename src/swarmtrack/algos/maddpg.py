@@ -74,7 +74,7 @@ class MADDPG(RecurrentLearner):
 
     def __init__(self, spec: EnvSpec, cfg: MADDPGConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.init_actor_critic(spec, cfg, lambda: {"critic": JointActionCritic(spec, cfg.hidden_dim)})
+        self.init_actor_critic(spec, cfg, lambda sizes: {"critic": JointActionCritic(sizes, cfg.hidden_dim)})
         self.updates = 0
 
     def _joint(self, onehot: torch.Tensor) -> torch.Tensor:
@@ -88,7 +88,9 @@ class MADDPG(RecurrentLearner):
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         next_actions = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)
         q_next = self.target_critic(batch["state"], self._joint(next_actions))  # [B, T+1, n]
-        reward = self.cfg.reward_scale * batch["reward"].unsqueeze(-1)
+        # the team reward for every agent's critic, or each agent's own share (credit="individual")
+        reward = self.cfg.reward_scale * (batch["agent_reward"] if self.cfg.credit == "individual"
+                                          else batch["reward"].unsqueeze(-1))
         return reward + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):

@@ -6,6 +6,8 @@ value normalisation, with several epochs over each batch of fresh episodes (on-p
 - actor: ``-mean min(rho A, clip(rho, 1 - eps, 1 + eps) A) - c_H H(pi)``, rho = pi / pi_old, advantages
   normalised over the batch;
 - value: Huber loss between V(s_t) and the normalised return A_t + V_old(s_t).
+- ``credit="individual"``: one centralised value per UAV, V_i(s) (the state and the UAV's one-hot id
+  in), GAE on the UAV's own reward share, and each UAV's own advantage in its surrogate.
 
 The behaviour policy's log-probabilities are recomputed at the start of an update, which is exact:
 the actor has not changed since it collected the episodes, and training unrolls from the same zero
@@ -56,7 +58,8 @@ class MAPPOConfig(LearnerConfig):
 
 
 def gae(reward: torch.Tensor, value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
-    """reward [B, T], value [B, T+1] (V(s_0) .. V(s_T)) -> advantages [B, T]; the end bootstraps."""
+    """reward [B, T, ...], value [B, T+1, ...] (V(s_0) .. V(s_T)) -> advantages [B, T, ...]; the end
+    bootstraps."""
     adv = torch.empty_like(reward)
     running = torch.zeros_like(reward[:, 0])
     for t in range(reward.shape[1] - 1, -1, -1):
@@ -104,9 +107,11 @@ class MAPPO(RecurrentLearner):
     def __init__(self, spec: EnvSpec, cfg: MAPPOConfig, seed: int = 0):
         torch.manual_seed(seed)
         self.spec, self.cfg = spec, cfg
-        self.features = spec.featuriser(cfg.obs_frame)
-        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
-        self.value = nn.Sequential(nn.Linear(spec.state_dim, cfg.hidden_dim), nn.ReLU(),
+        self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
+        self.actor = ActorSet(spec.for_networks(self.features), cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        self.individual = cfg.credit == "individual"
+        value_in = spec.state_dim + (spec.n_agents if self.individual else 0)  # + the UAV's one-hot id
+        self.value = nn.Sequential(nn.Linear(value_in, cfg.hidden_dim), nn.ReLU(),
                                    nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))
         self.value_norm = ValueNorm(cfg.value_norm_beta)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
@@ -114,6 +119,16 @@ class MAPPO(RecurrentLearner):
         self.networks = {"actor": self.actor, "value": self.value, "value_norm": self.value_norm}
         self.optimizers = {"actor": self.actor_opt, "value": self.value_opt}
         self.updates = 0
+
+    def values(self, state: torch.Tensor) -> torch.Tensor:
+        """state [B, T, S] -> V [B, T] (team credit) or one V per UAV [B, T, n] (individual credit)."""
+        if not self.individual:
+            return self.value(state).squeeze(-1)
+        n = self.spec.n_agents
+        lead = state.shape[:-1]
+        ids = torch.eye(n, dtype=state.dtype).expand(*lead, n, n)
+        per_uav = state.unsqueeze(-2).expand(*lead, n, state.shape[-1])
+        return self.value(torch.cat([per_uav, ids], -1)).squeeze(-1)
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         """Several epochs of PPO on one batch of fresh whole episodes."""
@@ -123,8 +138,9 @@ class MAPPO(RecurrentLearner):
         with torch.no_grad():
             old_logits, _ = self.actor(x[:, :T])
             old_logp = F.log_softmax(old_logits, -1).gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
-            values = self.value_norm.denormalize(self.value(batch["state"]).squeeze(-1))  # [B, T+1]
-            adv = gae(cfg.reward_scale * batch["reward"], values, cfg.gamma, cfg.gae_lambda)
+            values = self.value_norm.denormalize(self.values(batch["state"]))  # [B, T+1] or [B, T+1, n]
+            reward = batch["agent_reward"] if self.individual else batch["reward"]
+            adv = gae(cfg.reward_scale * reward, values, cfg.gamma, cfg.gae_lambda)
             returns = adv + values[:, :T]
             self.value_norm.update(returns)
             target = self.value_norm.normalize(returns)
@@ -134,12 +150,12 @@ class MAPPO(RecurrentLearner):
             log_pi = F.log_softmax(logits, -1)
             logp = log_pi.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)  # [B, T, n]
             ratio = (logp - old_logp).exp()
-            a = adv.unsqueeze(-1)  # the team advantage for every agent
+            a = adv if self.individual else adv.unsqueeze(-1)  # or the team advantage for every agent
             surrogate = torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a)
             entropy = -(log_pi.exp() * log_pi).sum(-1).mean()
             actor_loss = -surrogate.mean() - cfg.entropy_coef * entropy
             actor_grad = gradient_step(self.actor_opt, actor_loss, self.actor.parameters(), cfg.grad_clip)
-            v = self.value(batch["state"][:, :T]).squeeze(-1)
+            v = self.values(batch["state"][:, :T])
             value_loss = F.huber_loss(v, target, delta=cfg.huber_delta)
             value_grad = gradient_step(self.value_opt, value_loss, self.value.parameters(), cfg.grad_clip)
             self.updates += 1

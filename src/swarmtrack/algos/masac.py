@@ -68,7 +68,7 @@ class MASAC(SoftActorCritic):
 
     def __init__(self, spec: EnvSpec, cfg: MASACConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.init_actor_critic(spec, cfg, lambda: {"critic": CentralCritic(spec, cfg.hidden_dim)})
+        self.init_actor_critic(spec, cfg, lambda sizes: {"critic": CentralCritic(sizes, cfg.hidden_dim)})
         self.init_temperature(spec, cfg)
         self.generator = torch.Generator().manual_seed(seed + 7)  # the sampled other agents' actions
 
@@ -88,7 +88,9 @@ class MASAC(SoftActorCritic):
         hist = self.target_critic.history(self.features(batch["obs"]))  # [B, T+1, n, H]
         q = self.target_critic.values(hist, self._sample(pi))  # others' next actions drawn from pi'
         v = (pi * (q - alpha * log_pi)).sum(-1)  # [B, T+1, n]
-        reward = self.cfg.reward_scale * batch["reward"].unsqueeze(-1)
+        # the team reward for every agent's critic, or each agent's own share (credit="individual")
+        reward = self.cfg.reward_scale * (batch["agent_reward"] if self.cfg.credit == "individual"
+                                          else batch["reward"].unsqueeze(-1))
         return reward + self.cfg.gamma * v[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):

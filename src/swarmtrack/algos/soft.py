@@ -55,14 +55,16 @@ class RecurrentLearner:
     updates: int = 0
 
     def init_actor_critic(self, spec: EnvSpec, cfg: Any,
-                          make_critics: Callable[[], dict[str, torch.nn.Module]]) -> None:
+                          make_critics: Callable[[EnvSpec], dict[str, torch.nn.Module]]) -> None:
         """The recurrent actor(s), then the critic networks ``make_critics()`` builds (all trained by one
-        optimiser; built after the actor, so a seed gives the same weights as before this helper), a
+        optimiser; built after the actor, so a seed gives the same weights as before this helper) from
+        the sizes the networks see (``EnvSpec.for_networks``), a
         frozen target copy of each, and the two Adam optimisers. Call after torch.manual_seed(seed)."""
         self.spec, self.cfg = spec, cfg
-        self.features = spec.featuriser(cfg.obs_frame)
-        self.actor = ActorSet(spec, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
-        critics = make_critics()
+        self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
+        sizes = spec.for_networks(self.features)
+        self.actor = ActorSet(sizes, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        critics = make_critics(sizes)
         self.networks = {"actor": self.actor, **critics}
         for name, net in list(self.networks.items()):
             self.networks[f"target_{name}"] = copy.deepcopy(net).requires_grad_(False)

@@ -19,6 +19,8 @@ import torch
 
 FIELDS = ("obs", "state", "actions", "reward")
 SER_FIELDS = ("ser", "kappa")  # absent from buffers saved before relabelling existed: loaded as zeros
+AGENT_FIELDS = ("agent_reward",)  # each UAV's share of the reward; absent from older buffers: zeros
+OPTIONAL_FIELDS = SER_FIELDS + AGENT_FIELDS
 
 
 class EpisodeBuffer:
@@ -32,29 +34,32 @@ class EpisodeBuffer:
             "reward": np.zeros((capacity, T), dtype=np.float32),
             "ser": np.zeros((capacity, T), dtype=np.float32),
             "kappa": np.zeros(capacity, dtype=np.float32),
+            "agent_reward": np.zeros((capacity, T, n_agents), dtype=np.float32),
         }
         self.size = 0
         self.next = 0  # ring position
 
     def add(self, episodes: dict[str, np.ndarray]) -> None:
         """Add a batch of whole episodes: obs [E, T+1, n, D], state [E, T+1, S], actions [E, T, n], reward [E, T]
-        (kappa * ser included), and where given ser [E, T] and kappa [E]."""
+        (kappa * ser included), and where given ser [E, T], kappa [E] and agent_reward [E, T, n]."""
         count = episodes["reward"].shape[0]
         idx = (self.next + np.arange(count)) % self.capacity
-        for key in FIELDS + SER_FIELDS:
+        for key in FIELDS + OPTIONAL_FIELDS:
             self.data[key][idx] = episodes.get(key, 0.0)
         self.next = int((self.next + count) % self.capacity)
         self.size = int(min(self.size + count, self.capacity))
 
     def sample(self, batch_size: int, rng: np.random.Generator, kappa: float | None = None) -> dict[str, torch.Tensor]:
         """A minibatch of whole episodes; with ``kappa``, rewards carry kappa * ser instead of the SER share
-        they were collected with."""
+        they were collected with (and each UAV's reward 1/n of that)."""
         idx = rng.integers(0, self.size, size=batch_size)
-        batch = {key: torch.from_numpy(self.data[key][idx]) for key in FIELDS}
+        batch = {key: torch.from_numpy(self.data[key][idx]) for key in (*FIELDS, "agent_reward")}
         if kappa is not None:
             ser = self.data["ser"][idx]
             relabel = (np.float32(kappa) - self.data["kappa"][idx])[:, None] * ser
             batch["reward"] = torch.from_numpy(self.data["reward"][idx] + relabel)
+            n = self.data["agent_reward"].shape[-1]
+            batch["agent_reward"] = torch.from_numpy(self.data["agent_reward"][idx] + relabel[..., None] / n)
         return batch
 
     def save(self, path: Path) -> None:
@@ -66,8 +71,8 @@ class EpisodeBuffer:
             size = int(z["size"])
             if size > self.capacity:
                 raise ValueError(f"{path}: buffer of {size} episodes exceeds the capacity {self.capacity}")
-            for key in FIELDS + SER_FIELDS:
-                if key not in z.files and key in SER_FIELDS:
+            for key in FIELDS + OPTIONAL_FIELDS:
+                if key not in z.files and key in OPTIONAL_FIELDS:
                     self.data[key][:size] = 0.0
                     continue
                 if z[key].shape[1:] != self.data[key].shape[1:]:

@@ -39,7 +39,7 @@ LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it whe
 
 # Settings added to the learner configs after runs were saved without them: a config.yaml that lacks
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
-LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0}
+LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0, "target_memory": False, "credit": "team"}
 LEGACY_TRAIN_SETTINGS = {"relabel_ser": False}
 OFF_POLICY_SETTINGS = frozenset({"batch_size", "buffer_size", "updates_per_episode", "relabel_ser"})  # replay only
 BOOKKEEPING_SETTINGS = frozenset({"total_steps", "eval_interval", "eval_episodes", "checkpoint_interval",
@@ -158,7 +158,7 @@ def _with_legacy(config_type: type, saved: dict[str, Any], legacy: dict[str, Any
 
 def env_spec(cfg: EnvConfig) -> EnvSpec:
     probe = VectorTrackingEnv(cfg, num_envs=1)
-    return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit, cfg.n_targets)
+    return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit, cfg.n_targets, cfg)
 
 
 def make_learner(spec: RunSpec):

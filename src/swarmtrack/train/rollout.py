@@ -15,6 +15,8 @@ def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> 
 
     The buffer holds rewards with kappa * ser included (what the learner optimises), and the SER term and
     kappa apart (for relabelling); the metrics' returns leave it out (kappa = 0, as the paper reports them).
+    ``agent_reward`` [B, T, n] splits the team reward into each UAV's own terms (tracking + collision +
+    boundary) plus an equal share of kappa * ser; it sums to ``reward`` over the UAVs.
     """
     B, T, n = env.num_envs, env.config.episode_limit, env.n_uavs
     obs, _ = env.reset(options={"kappa": kappa})
@@ -22,7 +24,8 @@ def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> 
     out = {"obs": np.empty((B, T + 1, n, env.obs_dim), dtype=np.float32),
            "state": np.empty((B, T + 1, env.state_dim), dtype=np.float32),
            "actions": np.empty((B, T, n), dtype=np.int64), "reward": np.empty((B, T), dtype=np.float32),
-           "ser": np.empty((B, T), dtype=np.float32), "kappa": np.broadcast_to(kappa, (B,)).astype(np.float32)}
+           "ser": np.empty((B, T), dtype=np.float32), "kappa": np.broadcast_to(kappa, (B,)).astype(np.float32),
+           "agent_reward": np.empty((B, T, n), dtype=np.float32)}
     recorder = EpisodeRecorder(env.config)
     recorder.start(env)
     for t in range(T):
@@ -33,6 +36,8 @@ def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> 
         out["actions"][:, t] = actions
         out["reward"][:, t] = reward
         out["ser"][:, t] = info["ser"]
+        out["agent_reward"][:, t] = (info["tracking"] + info["collision"] + info["boundary"]
+                                     + (info["kappa"] * info["ser"])[:, None] / n)
         recorder.record(env, reward - info["kappa"] * info["ser"], info)
     out["obs"][:, T] = obs
     out["state"][:, T] = env.state()

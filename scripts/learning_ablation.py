@@ -62,8 +62,8 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ SER relabelled, target memory": ("fmasac", 1_005_000, MEMORY),
     "+ individual credit": ("fmasac", 1_005_000, INDIVIDUAL),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
-    "defaults + td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
-    "defaults + reward scale 0.1": ("fmasac", 300_000, {**RELABEL, "reward_scale": 0.1}),
+    "+ SER relabelled, td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
+    "+ SER relabelled, reward scale 0.1": ("fmasac", 300_000, {**RELABEL, "reward_scale": 0.1}),
     "mappo + body frame": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body"}),
     "mappo + body, 64 episodes/rollout": ("mappo", 1_005_000, MAPPO_BODY64),
     "mappo + body, 64/rollout, target memory": ("mappo", 1_005_000, MAPPO_MEMORY),
@@ -89,8 +89,8 @@ TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, indi
                ("+ SER relabelled, 1M steps", (0, 1, 2, 3, 4)),
                ("mappo + body, 64 episodes/rollout", (1, 2, 3, 4)), ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)),
                ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)), ("+ actor lr 1e-3", (0,)),
-               ("+ SER relabelled", (3, 4)), ("defaults + td_lambda 0.9", (0,)),
-               ("defaults + reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)))
+               ("+ SER relabelled", (3, 4)), ("+ SER relabelled, td_lambda 0.9", (0,)),
+               ("+ SER relabelled, reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)))
 BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 # paper-settings rows of the committed reproduction grid: its folder's algo -> today's name of those settings
@@ -102,7 +102,11 @@ def slug(name: str) -> str:
 
 
 # rows renamed after their runs started keep their folders' names
-FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults"}
+FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
+           "+ SER relabelled, td_lambda 0.9": "defaults--td-lambda-0-9",
+           "+ SER relabelled, reward scale 0.1": "defaults--reward-scale-0-1"}
+# today's defaults (check_defaults makes sure they are)
+DEFAULT_ROWS = ("+ individual credit", "mappo + body, 64/rollout, individual credit")
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -207,14 +211,16 @@ def differences_from_paper(algo: str, folder: Path) -> dict:
 
 
 def check_defaults() -> None:
-    """The row that claims to be today's fmasac defaults must be them."""
+    """The rows marked as today's defaults must be them."""
     from swarmtrack.train import RunSpec
 
-    spec = RunSpec.from_settings("fmasac", SCENARIO, 0, {})
-    for key, value in INDIVIDUAL.items():
-        actual = getattr(spec.algo_config, key, getattr(spec.train, key, None))
-        if actual != value:
-            raise SystemExit(f"RELABEL[{key!r}] = {value!r} but the fmasac default is {actual!r}")
+    for name in DEFAULT_ROWS:
+        algo, _steps, settings = VARIANTS[name]
+        spec = RunSpec.from_settings(algo, SCENARIO, 0, {})
+        for key, value in settings.items():
+            actual = getattr(spec.algo_config, key, getattr(spec.train, key, None))
+            if actual != value:
+                raise SystemExit(f"{name!r} has {key}={value!r} but the {algo} default is {actual!r}")
 
 
 def minutes(folder: Path) -> float | None:
@@ -237,10 +243,11 @@ def table() -> None:
     lines = ["# Learning ablation, 3v3", "",
              "Made by `python scripts/learning_ablation.py table` from the run folders of "
              "`python scripts/learning_ablation.py train`. Success rate and mean return on the same 100 held-out "
-             f"greedy episodes (seed {EVAL_SEED}), per seed and mean over seeds; the first FMASAC rows add one change "
-             "at a time to the paper's settings, the last ones try one more change on today's defaults. A blank "
-             "cell: that milestone was not run. Minutes are under load (two runs side by side, and often more "
-             "work beside them), not a speed.", "",
+             f"greedy episodes (seed {EVAL_SEED}), per seed and mean over seeds, and the distinct targets "
+             "tracked. The FMASAC rows down to '+ SER relabelled' add one change at a time to the paper's "
+             "settings; each row named '+ SER relabelled, ...' adds one more change to that row; the MAPPO rows "
+             "likewise. The rows marked (defaults) are today's defaults. A blank cell: that milestone was not "
+             "run. Minutes are under load (two to eight runs side by side on 2 cores), not a speed.", "",
              "| variant | settings that differ from the paper's | seeds | success at 300k | success at 1M | "
              "return at 300k | return at 1M | targets tracked at 1M (of 3) | train min/run |",
              "|---|---|---|---|---|---|---|---|---|"]
@@ -267,7 +274,8 @@ def table() -> None:
         done = [x for x in mins if x is not None]
         running = [s for s in seeds if not finished(name, s)]
         state = f" (in progress: seed {' '.join(map(str, running))})" if running else ""
-        lines.append(f"| {name} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
+        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS else name
+        lines.append(f"| {label} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
                      f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
                      f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "
                      f"{fmt(cells[1_005_000], 'tracked_targets', 2)} | "
@@ -309,8 +317,8 @@ def table() -> None:
 
 
 # rows whose median seed (by success at the last milestone) goes to pretrained/, under these names
-EXPORTS = {"+ SER relabelled, 1M steps (fmasac defaults)": "fmasac_3v3_defaults",
-           "mappo + body, 64 episodes/rollout": "mappo_3v3_defaults"}
+EXPORTS = {"+ individual credit": "fmasac_3v3_defaults",
+           "mappo + body, 64/rollout, individual credit": "mappo_3v3_defaults"}
 
 
 def export(dest: Path) -> None:

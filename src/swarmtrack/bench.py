@@ -413,7 +413,8 @@ def bench_update(scenario: str = "3v3", repeats: int = 5, progress: Progress = p
     batch = {"obs": torch.rand(B, T + 1, n, spec.obs_dim, generator=g) * 2 - 1,
              "state": torch.rand(B, T + 1, spec.state_dim, generator=g) * 2 - 1,
              "actions": torch.randint(0, spec.n_actions, (B, T, n), generator=g),
-             "reward": torch.randn(B, T, generator=g)}
+             "agent_reward": torch.randn(B, T, n, generator=g)}
+    batch["reward"] = batch["agent_reward"].sum(-1)
     rows = []
     try:
         for impl, per_step in (("fused nn.GRU", False), ("per-step GRUCell", True)):

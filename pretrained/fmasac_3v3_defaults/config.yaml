@@ -1,6 +1,6 @@
 algo: fmasac
 scenario: 3v3
-seed: 2
+seed: 3
 env_overrides: {}
 env:
   n_uavs: 3
@@ -31,6 +31,8 @@ algo_config:
   separate_actors: false
   reward_scale: 1.0
   obs_frame: body
+  target_memory: false
+  credit: individual
   per_step_gru: false
   alpha_lr: 0.0003
   initial_alpha: 0.2
@@ -56,7 +58,7 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 32e73e71a254ba939a0909f16c9526410b429125-dirty
+  commit: 22d49e6e33b814a72493fba888b524a96d9e6bdf-dirty
   python: 3.11.7
   numpy: 2.4.6
   machine:

@@ -1,6 +1,6 @@
 algo: mappo
 scenario: 3v3
-seed: 2
+seed: 0
 env_overrides: {}
 env:
   n_uavs: 3
@@ -31,6 +31,7 @@ algo_config:
   separate_actors: false
   reward_scale: 1.0
   obs_frame: body
+  target_memory: false
   per_step_gru: false
   gae_lambda: 0.95
   ppo_epochs: 15
@@ -38,6 +39,7 @@ algo_config:
   entropy_coef: 0.01
   huber_delta: 10.0
   value_norm_beta: 0.99999
+  credit: individual
 train:
   total_steps: 1005000
   num_envs: 64
@@ -54,7 +56,7 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 52a72a4f70697aeefb07ccb61bbcf9601f6a459f-dirty
+  commit: 22d49e6e33b814a72493fba888b524a96d9e6bdf-dirty
   python: 3.11.7
   numpy: 2.4.6
   machine:

@@ -78,7 +78,7 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
 TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
-               ("mappo defaults + target memory", (0,)), ("mappo defaults + entropy 0.003", (0,)),
+               ("mappo defaults + target memory", (0, 1, 2)), ("mappo defaults + entropy 0.003", (0,)),
                ("+ individual credit", (2, 3, 4)),
                ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
                ("+ SER relabelled, target memory", (1, 2, 3, 4)),

@@ -61,6 +61,7 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ SER relabelled, 1M steps": ("fmasac", 1_005_000, RELABEL),
     "+ SER relabelled, target memory": ("fmasac", 1_005_000, MEMORY),
     "+ individual credit": ("fmasac", 1_005_000, INDIVIDUAL),
+    "+ individual credit, target memory": ("fmasac", 1_005_000, {**INDIVIDUAL, "target_memory": True}),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "+ SER relabelled, td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
     "+ SER relabelled, reward scale 0.1": ("fmasac", 300_000, {**RELABEL, "reward_scale": 0.1}),
@@ -79,7 +80,7 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
 TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
                ("mappo defaults + target memory", (0, 1, 2)), ("mappo defaults + entropy 0.003", (0,)),
-               ("+ individual credit", (2, 3, 4)),
+               ("+ individual credit", (2, 3, 4)), ("+ individual credit, target memory", (0, 1)),
                ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
                ("+ SER relabelled, target memory", (1, 2, 3, 4)),
                ("mappo + body, 64/rollout, target memory", (1, 2, 3, 4)),

@@ -90,14 +90,15 @@ class LearnerConfig:
     target_memory: bool = False
     """Append each UAV's memory of every target it has seen (last-seen position and heading,
     dead-reckoned, as the tracker policy keeps it; nn/features.py) to its network inputs. Off by
-    default, as in the paper: measured in results/learning_ablation.md, it did not help (FMASAC 0.087
-    against 0.263 at 300k steps, seed 0; MAPPO 0.520 against 0.507 at 1M, seed 0)."""
+    default, as in the paper (results/learning_ablation.md): with team credit it did not help (FMASAC
+    0.087 against 0.263 at 300k steps, seed 0); with individual credit it did (MAPPO 0.739 against
+    0.664 at 1M, 3 seeds; FMASAC 0.593 at 300k, 2 seeds), not yet measured on 5 seeds."""
     credit: str = "individual"
     """Whose reward trains each UAV: "individual" (ours), the UAV's own reward terms (tracking,
     collision, boundary) plus an equal share of the SER term; "team", the team reward for every UAV
     (the paper's). The team reward is their sum, so what leaves a UAV's learning signal is the other
-    UAVs' terms, which its own action barely moves: MAPPO 0.310 -> 0.586 at 300k steps (3 seeds,
-    results/learning_ablation.md). Each learner's file says how it uses it."""
+    UAVs' terms, which its own action barely moves: MAPPO 0.310 -> 0.591 at 300k steps, FMASAC 0.498
+    -> 0.679 at 1M (results/learning_ablation.md). Each learner's file says how it uses it."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""

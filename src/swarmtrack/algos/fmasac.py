@@ -80,7 +80,6 @@ class FMASAC(SoftActorCritic):
             "critic": RecurrentAgentNet(sizes.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru),
             "mixer": LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)})
         self.init_temperature(spec, cfg)
-        self.individual = cfg.credit == "individual"
 
     @torch.no_grad()
     def soft_targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -96,7 +95,7 @@ class FMASAC(SoftActorCritic):
         pi_next = F.softmax(logits_next, -1)
         entropy_next = -(pi_next * F.log_softmax(logits_next, -1)).sum(-1)  # [B, T+1, n]
         v_agent = (pi_next * q_next).sum(-1) + alpha * entropy_next  # [B, T+1, n]
-        if self.individual:
+        if self.individual_credit:
             return td_lambda_targets(self.cfg.reward_scale * batch["agent_reward"], v_agent[:, 1:], self.cfg.gamma,
                                      self.cfg.td_lambda)
         w_next, b_next = self.target_mixer.weights(batch["state"])  # [B, T+1, n], [B, T+1]
@@ -111,7 +110,7 @@ class FMASAC(SoftActorCritic):
         T = G.shape[1]
         q, _ = self.critic(x[:, :T])  # [B, T, n, A]
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)  # [B, T, n]
-        if self.individual:  # each Q_i against its own target; Q_tot = sum_i Q_i, w = 1
+        if self.individual_credit:  # each Q_i against its own target; Q_tot = sum_i Q_i, w = 1
             w = torch.ones_like(q_taken)
             loss = F.mse_loss(q_taken, G)
             q_tot = q_taken.sum(-1)
@@ -146,5 +145,6 @@ class FMASAC(SoftActorCritic):
         self.updates += 1
         return {"losses/critic": float(critic_loss), "losses/actor": float(actor_loss),
                 "losses/alpha": float(alpha_loss), "alpha": self.alpha, "entropy": float(entropy),
-                "q_tot_mean": float(q_tot.mean()), "target_mean": float((G.sum(-1) if self.individual else G).mean()),
+                "q_tot_mean": float(q_tot.mean()),
+                "target_mean": float((G.sum(-1) if self.individual_credit else G).mean()),  # of Q_tot's target
                 "grad_norm/critic": float(critic_grad), "grad_norm/actor": float(actor_grad)}

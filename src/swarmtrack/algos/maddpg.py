@@ -88,9 +88,7 @@ class MADDPG(RecurrentLearner):
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         next_actions = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)
         q_next = self.target_critic(batch["state"], self._joint(next_actions))  # [B, T+1, n]
-        # the team reward for every agent's critic, or each agent's own share (credit="individual")
-        reward = self.cfg.reward_scale * (batch["agent_reward"] if self.cfg.credit == "individual"
-                                          else batch["reward"].unsqueeze(-1))
+        reward = self.agent_rewards(batch)  # the team reward for every agent, or each one's own share
         return reward + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):

@@ -111,8 +111,7 @@ class MAPPO(RecurrentLearner):
         self.spec, self.cfg = spec, cfg
         self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
         self.actor = ActorSet(spec.for_networks(self.features), cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
-        self.individual = cfg.credit == "individual"
-        value_in = spec.state_dim + (spec.n_agents if self.individual else 0)  # + the UAV's one-hot id
+        value_in = spec.state_dim + (spec.n_agents if self.individual_credit else 0)  # + the UAV's one-hot id
         self.value = nn.Sequential(nn.Linear(value_in, cfg.hidden_dim), nn.ReLU(),
                                    nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))
         self.value_norm = ValueNorm(cfg.value_norm_beta)
@@ -124,7 +123,7 @@ class MAPPO(RecurrentLearner):
 
     def values(self, state: torch.Tensor) -> torch.Tensor:
         """state [B, T, S] -> V [B, T] (team credit) or one V per UAV [B, T, n] (individual credit)."""
-        if not self.individual:
+        if not self.individual_credit:
             return self.value(state).squeeze(-1)
         n = self.spec.n_agents
         lead = state.shape[:-1]
@@ -141,7 +140,7 @@ class MAPPO(RecurrentLearner):
             old_logits, _ = self.actor(x[:, :T])
             old_logp = F.log_softmax(old_logits, -1).gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
             values = self.value_norm.denormalize(self.values(batch["state"]))  # [B, T+1] or [B, T+1, n]
-            reward = batch["agent_reward"] if self.individual else batch["reward"]
+            reward = batch["agent_reward"] if self.individual_credit else batch["reward"]
             adv = gae(cfg.reward_scale * reward, values, cfg.gamma, cfg.gae_lambda)
             returns = adv + values[:, :T]
             self.value_norm.update(returns)
@@ -152,7 +151,7 @@ class MAPPO(RecurrentLearner):
             log_pi = F.log_softmax(logits, -1)
             logp = log_pi.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)  # [B, T, n]
             ratio = (logp - old_logp).exp()
-            a = adv if self.individual else adv.unsqueeze(-1)  # or the team advantage for every agent
+            a = adv if self.individual_credit else adv.unsqueeze(-1)  # or the team advantage for every agent
             surrogate = torch.min(ratio * a, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * a)
             entropy = -(log_pi.exp() * log_pi).sum(-1).mean()
             actor_loss = -surrogate.mean() - cfg.entropy_coef * entropy

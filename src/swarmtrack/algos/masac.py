@@ -88,9 +88,7 @@ class MASAC(SoftActorCritic):
         hist = self.target_critic.history(self.features(batch["obs"]))  # [B, T+1, n, H]
         q = self.target_critic.values(hist, self._sample(pi))  # others' next actions drawn from pi'
         v = (pi * (q - alpha * log_pi)).sum(-1)  # [B, T+1, n]
-        # the team reward for every agent's critic, or each agent's own share (credit="individual")
-        reward = self.cfg.reward_scale * (batch["agent_reward"] if self.cfg.credit == "individual"
-                                          else batch["reward"].unsqueeze(-1))
+        reward = self.agent_rewards(batch)  # the team reward for every agent, or each one's own share
         return reward + self.cfg.gamma * v[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):

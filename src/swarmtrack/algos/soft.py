@@ -84,6 +84,17 @@ class RecurrentLearner:
         last = torch.cat([torch.full_like(actions[:, :1], -1), actions], dim=1)  # [B, T+1, n]
         return agent_inputs(self.features(batch["obs"]), last, self.spec.n_actions)
 
+    @property
+    def individual_credit(self) -> bool:
+        """Whether each UAV learns from its own reward share (``credit="individual"``)."""
+        return self.cfg.credit == "individual"
+
+    def agent_rewards(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The scaled reward each agent's critic learns from, [B, T, n] (individual credit) or the team
+        reward broadcast to every agent, [B, T, 1]."""
+        reward = batch["agent_reward"] if self.individual_credit else batch["reward"].unsqueeze(-1)
+        return self.cfg.reward_scale * reward
+
     def on_episodes(self, episodes_done: int) -> None:
         pass
 

@@ -51,13 +51,16 @@ TARGET_VECTORS = ((1, 2), (3, 4))  # offset, velocity
 UAV_VECTORS = ((1, 2), (3, 4))  # offset, velocity
 
 
+def _rotate(u: torch.Tensor, v: torch.Tensor, cos: torch.Tensor, sin: torch.Tensor):
+    """The 2-vector (u, v) rotated by -phi, given cos(phi) and sin(phi)."""
+    return cos * u + sin * v, -sin * u + cos * v
+
+
 def _rotate_block(block: torch.Tensor, pairs, cos: torch.Tensor, sin: torch.Tensor) -> torch.Tensor:
     """block [..., k, F]; cos, sin [..., 1] -> the block with each column pair rotated by -phi."""
     out = block.clone()
     for a, b in pairs:
-        u, v = block[..., a], block[..., b]
-        out[..., a] = cos * u + sin * v
-        out[..., b] = -sin * u + cos * v
+        out[..., a], out[..., b] = _rotate(block[..., a], block[..., b], cos, sin)
     return out
 
 
@@ -110,17 +113,16 @@ class TargetMemory:
         env = self.env
         known = torch.isfinite(age)
         steps = torch.where(known, age, torch.zeros_like(age))
-        travel = (env.target_speed * env.dt * steps).unsqueeze(-1)
-        x, flip_x = _fold(xy[..., 0] + travel[..., 0] * heading[..., 0], env.map_size)
-        y, flip_y = _fold(xy[..., 1] + travel[..., 0] * heading[..., 1], env.map_size)
+        travel = env.target_speed * env.dt * steps
+        x, flip_x = _fold(xy[..., 0] + travel * heading[..., 0], env.map_size)
+        y, flip_y = _fold(xy[..., 1] + travel * heading[..., 1], env.map_size)
         rel = torch.stack([x, y], -1) - own_xy
         dist = rel.norm(dim=-1, keepdim=True)
         bearing = rel / dist.clamp(min=1e-6)
         now = heading * torch.stack([flip_x, flip_y], -1)
         if body:  # rotate by minus the UAV's heading, as body_frame does
             c, s = obs[..., 2:3], obs[..., 3:4]  # [..., n, 1]
-            bearing, now = (torch.stack([c * u[..., 0] + s * u[..., 1], -s * u[..., 0] + c * u[..., 1]], -1)
-                            for u in (bearing, now))
+            bearing, now = (torch.stack(_rotate(u[..., 0], u[..., 1], c, s), -1) for u in (bearing, now))
         k = known.to(obs.dtype)
         feats = torch.cat([k[..., None], bearing, torch.log1p(dist / env.obs_range), now,
                            (steps / env.episode_limit)[..., None]], -1) * k[..., None]

@@ -34,8 +34,9 @@ MILESTONES = (300_000, 1_005_000)
 # that a run means the same whatever the package's defaults are when it starts.
 PAPER = {"obs_frame": "world", "target_entropy_fraction": None, "actor_lr": 1e-4, "reward_scale": 1.0,
          "updates_per_episode": 0.5, "batch_size": 64, "num_envs": 8, "relabel_ser": False,
-         "target_memory": False, "credit": "team"}
-MAPPO_PAPER = {"obs_frame": "world", "reward_scale": 1.0, "num_envs": 16, "target_memory": False, "credit": "team"}
+         "target_memory": False, "credit": "team", "encoder": "slots"}
+MAPPO_PAPER = {"obs_frame": "world", "reward_scale": 1.0, "num_envs": 16, "target_memory": False, "credit": "team",
+               "encoder": "slots"}
 BODY = {**PAPER, "obs_frame": "body"}
 ENTROPY = {**BODY, "target_entropy_fraction": 0.3}
 ACTOR_LR = {**ENTROPY, "actor_lr": 1e-3}
@@ -62,6 +63,8 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ SER relabelled, target memory": ("fmasac", 1_005_000, MEMORY),
     "+ individual credit": ("fmasac", 1_005_000, INDIVIDUAL),
     "+ individual credit, target memory": ("fmasac", 1_005_000, {**INDIVIDUAL, "target_memory": True}),
+    "+ individual credit, target memory, sets": ("fmasac", 1_005_000,
+                                                 {**INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "+ SER relabelled, td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
     "+ SER relabelled, reward scale 0.1": ("fmasac", 300_000, {**RELABEL, "reward_scale": 0.1}),
@@ -74,6 +77,8 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "mappo + memory, gamma 0.95": ("mappo", 1_005_000, {**MAPPO_MEMORY, "gamma": 0.95}),
     "mappo + body, 64/rollout, individual credit": ("mappo", 1_005_000, MAPPO_INDIVIDUAL),
     "mappo defaults + target memory": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "target_memory": True}),
+    "mappo defaults + target memory, sets": ("mappo", 1_005_000,
+                                             {**MAPPO_INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
     "mappo defaults + entropy 0.003": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "entropy_coef": 0.003}),
     "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
 }
@@ -81,6 +86,9 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
 TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
                ("mappo defaults + target memory", (0, 1, 2)), ("mappo defaults + entropy 0.003", (0,)),
                ("+ individual credit", (2, 3, 4)), ("+ individual credit, target memory", (0, 1)),
+               ("mappo defaults + target memory", (3, 4)), ("mappo defaults + target memory, sets", (0, 1, 2)),
+               ("+ individual credit, target memory", (2, 3, 4)),
+               ("+ individual credit, target memory, sets", (0, 1)),
                ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
                ("+ SER relabelled, target memory", (1, 2, 3, 4)),
                ("mappo + body, 64/rollout, target memory", (1, 2, 3, 4)),

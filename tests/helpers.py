@@ -39,3 +39,13 @@ def hold_run_lock(folder: Path) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(folder)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "held"
     return proc
+
+
+def settings_for(algo: str, settings: dict) -> dict:
+    """``settings`` without the replay settings, for a learner that trains on fresh episodes (it refuses them)."""
+    from swarmtrack.algos import algo_entry
+    from swarmtrack.train.loop import OFF_POLICY_SETTINGS
+
+    if algo_entry(algo).learner.off_policy:
+        return dict(settings)
+    return {k: v for k, v in settings.items() if k.rpartition(".")[2] not in OFF_POLICY_SETTINGS}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from helpers import settings_for
 
 from swarmtrack.eval import run_episodes
 from swarmtrack.policies import make_policy
@@ -19,7 +20,7 @@ FAST = {"actor_lr": 1e-3, "critic_lr": 1e-3, "updates_per_episode": 1.0, "batch_
 
 @pytest.mark.parametrize("algo", ["fmasac", "masac", "maddpg", "mappo"])
 def test_learns_to_track_on_a_small_scenario(tmp_path, algo):
-    spec = RunSpec.from_settings(algo, "3v3", 0, {**SMALL, **FAST}, total_steps=80_000)
+    spec = RunSpec.from_settings(algo, "3v3", 0, settings_for(algo, {**SMALL, **FAST}), total_steps=80_000)
     run = Run.create(tmp_path / "small", spec)
     cfg = spec.env_config
     untrained = run_episodes(run.learner.policy(deterministic=True), cfg, episodes=100).success_rate

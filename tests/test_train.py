@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from helpers import hold_run_lock
+from helpers import hold_run_lock, settings_for
 
 from swarmtrack.algos import ALGOS
 from swarmtrack.cli import main
@@ -36,7 +36,7 @@ def tiny_spec(steps: int = 120, seed: int = 0, algo: str = "fmasac", **extra) ->
     names = {f.name for f in dataclasses.fields(entry.config)} | {f.name for f in dataclasses.fields(TrainConfig)}
     settings = {k: v for k, v in {**TINY, **extra}.items() if k in names or k in ENV_PARAMETERS}
     settings.setdefault("num_envs", 2)
-    return RunSpec.from_settings(algo, "3v3", seed, settings, total_steps=steps)
+    return RunSpec.from_settings(algo, "3v3", seed, settings_for(algo, settings), total_steps=steps)
 
 
 def read_metrics(run_dir: Path) -> list[dict[str, str]]:

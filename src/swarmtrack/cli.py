@@ -7,8 +7,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from .env.config import SCENARIOS, make_config
 
 
@@ -21,24 +19,46 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+_TRUE, _FALSE, _NONE = {"true", "yes", "on"}, {"false", "no", "off"}, {"none", "null", "~"}
+
+
+def read_value(text: str) -> Any:
+    """A ``--set`` value as people type it: an integer (``64``, ``1_000``), a number in any usual form
+    (``3e-4``, ``1E6``, ``.5``), true/false/yes/no/on/off, none/null, or else the text itself.
+    (``1`` and ``0`` stay integers here; a true-or-false setting takes them as true and false.)"""
+    word = text.strip()
+    if not word:
+        raise UsageError("--set needs a value after '=' (write none for no value)")
+    low = word.lower()
+    if low in _NONE:
+        return None
+    if low in _TRUE or low in _FALSE:
+        return low in _TRUE
+    for number in (int, float):
+        try:
+            return number(word)
+        except ValueError:
+            pass
+    return word
+
+
 def parse_overrides(pairs: list[str] | None) -> dict[str, Any]:
-    """`key=value` strings -> dict; values are read as YAML scalars (1, 0.5, straight, true)."""
+    """`key=value` strings (any number after each --set) -> dict, the values read by `read_value`."""
     out: dict[str, Any] = {}
     for pair in pairs or []:
         key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise UsageError(f"--set expects key=value, got {pair!r}")
-        try:
-            out[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise UsageError(f"--set {key}: cannot read value {value!r}") from None
+        if not sep or not key.strip():
+            raise UsageError(f"--set expects key=value, got {pair!r} (options such as a run folder go before --set)")
+        out[key.strip()] = read_value(value)
     return out
 
 
 def _scenario_args(p: argparse.ArgumentParser, seed_help: str = "evaluation seed (default 12345)") -> None:
     p.add_argument("--scenario", default=None, help=f"preset: {', '.join(SCENARIOS)} (default 3v3, or the run's)")
-    p.add_argument("--set", dest="overrides", action="append", metavar="KEY=VALUE",
-                   help="override an environment parameter (repeatable), e.g. --set target_motion=straight")
+    p.add_argument("--set", dest="overrides", action="extend", nargs="+", metavar="KEY=VALUE",
+                   help="override settings: one or more KEY=VALUE, e.g. --set target_motion=straight n_uavs=5"
+                        " (evaluate, render, bound: environment parameters; train: also the learner's and"
+                        " training settings, listed by `swarmtrack config`)")
     p.add_argument("--seed", type=int, default=None, help=seed_help)
 
 
@@ -187,6 +207,36 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_config(args) -> int:
+    """Every setting --set takes for one learner on one scenario: section, name, value, what it does."""
+    import dataclasses
+
+    from .algos import algo_entry
+    from .env.config import EnvConfig
+    from .train import RunSpec, TrainConfig
+    from .train.config import field_docs
+    from .train.loop import OFF_POLICY_SETTINGS
+
+    spec = RunSpec.from_settings(args.algo, args.scenario, 0, parse_overrides(args.overrides))
+    on_policy = not algo_entry(args.algo).learner.off_policy
+    sections = (("env", spec.env_config, EnvConfig), ("algo", spec.algo_config, type(spec.algo_config)),
+                ("train", spec.train, TrainConfig))
+    print(f"# settings of {args.algo} on {args.scenario} (swarmtrack train --set KEY=VALUE; "
+          "a key in two sections is written section.KEY)")
+    for section, values, config_type in sections:
+        docs = field_docs(config_type)
+        print(f"\n[{section}]")
+        for f in dataclasses.fields(config_type):
+            if section == "train" and on_policy and f.name in OFF_POLICY_SETTINGS:
+                continue  # replay settings: an on-policy learner has none
+            doc = docs.get(f.name, "")
+            if getattr(values, f.name) != f.default:  # this learner's (or scenario's) value, not the field's
+                doc = f"[{args.algo}/{args.scenario}: the field's default is {f.default!r}] {doc}"
+            print(f"{f.name} = {getattr(values, f.name)!r}" + (f"  # {doc}" if args.verbose or len(doc) < 100
+                                                              else f"  # {doc[:97]}..."))
+    return 0
+
+
 def cmd_reproduce(args) -> int:
     from .experiments.reproduce import reproduce
 
@@ -238,6 +288,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=100)
     p.set_defaults(func=cmd_bound)
 
+    p = sub.add_parser("config", help="every setting --set takes for a learner, with its value and meaning")
+    p.add_argument("--algo", default="fmasac", help=f"one of {', '.join(ALGOS)} (default fmasac)")
+    p.add_argument("--scenario", default="3v3", help=f"preset: {', '.join(SCENARIOS)} (default 3v3)")
+    p.add_argument("--set", dest="overrides", action="extend", nargs="+", metavar="KEY=VALUE",
+                   help="show the values with these settings changed")
+    p.add_argument("--verbose", action="store_true", help="whole descriptions, not their first 100 characters")
+    p.set_defaults(func=cmd_config)
+
     p = sub.add_parser("bench", help="throughput benchmarks, side by side with VMAS and PettingZoo MPE")
     p.add_argument("--seconds", type=float, default=2.0, help="timing per measurement")
     p.add_argument("--no-peers", action="store_true", help="skip VMAS and mpe2")
@@ -276,6 +334,11 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         args.argv = argv
         return args.func(args)
+    except BrokenPipeError:  # the reader left (`swarmtrack config | head`): stop quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except (ValueError, OSError) as exc:  # bad input or an unwritable path: one line, exit 2
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if not message.startswith("swarmtrack"):

@@ -19,7 +19,7 @@ from torch.nn import functional as F
 
 from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
-from ..nn import Featuriser, RecurrentAgentNet, agent_inputs
+from ..nn import EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
 from ..nn.features import FRAMES
 
 
@@ -52,8 +52,25 @@ class EnvSpec:
         """The sizes the networks are built with: obs_dim becomes the featurised width."""
         return dataclasses.replace(self, obs_dim=features.out_dim)
 
+    def agent_net(self, cfg: Any, n_out: int) -> RecurrentAgentNet:
+        """A recurrent per-agent network over these (featurised) sizes, with the input encoder that
+        ``cfg.encoder`` names (``make_encoder``)."""
+        make = self.make_encoder(cfg)
+        return RecurrentAgentNet(self.input_dim, n_out, cfg.hidden_dim, cfg.per_step_gru, make() if make else None)
+
+    def make_encoder(self, cfg: Any) -> Any:
+        """None for the flat Linear encoder (``encoder="slots"``), else a factory of entity-set encoders
+        (nn/sets.py) for this layout."""
+        if cfg.encoder == "slots":
+            return None
+        if self.n_targets is None:
+            raise ValueError('encoder="sets" needs the tracking observation\'s layout (this one is opaque)')
+        layout = InputLayout(self.n_agents, self.n_targets, self.n_actions, cfg.target_memory)
+        return lambda: EntitySetEncoder(layout, cfg.hidden_dim)
+
 
 CREDITS = ("team", "individual")
+ENCODERS = ("slots", "sets")
 
 
 def check_config(cfg: Any, checks: dict[str, bool]) -> None:
@@ -99,6 +116,11 @@ class LearnerConfig:
     (the paper's). The team reward is their sum, so what leaves a UAV's learning signal is the other
     UAVs' terms, which its own action barely moves: MAPPO 0.310 -> 0.591 at 300k steps, FMASAC 0.498
     -> 0.679 at 1M (results/learning_ablation.md). Each learner's file says how it uses it."""
+    encoder: str = "slots"
+    """How the recurrent networks read their input (nn/sets.py): "slots", one Linear layer over the
+    flat input, each target and neighbour slot with weights of its own (the paper's); "sets", one
+    shared encoder per target and per neighbour, pooled, so that slot order does not matter and no
+    weight depends on the swarm's size."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
@@ -108,7 +130,8 @@ class LearnerConfig:
                             "critic_lr": self.critic_lr > 0, "hidden_dim": self.hidden_dim >= 1,
                             "grad_clip": self.grad_clip > 0,
                             "reward_scale": 0 < self.reward_scale < float("inf"),
-                            "obs_frame": self.obs_frame in FRAMES, "credit": self.credit in CREDITS})
+                            "obs_frame": self.obs_frame in FRAMES, "credit": self.credit in CREDITS,
+                            "encoder": self.encoder in ENCODERS})
 
 
 def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:

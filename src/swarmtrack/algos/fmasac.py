@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import torch
 from torch.nn import functional as F
 
-from ..nn import LinearMonotonicMixer, RecurrentAgentNet
+from ..nn import LinearMonotonicMixer
 from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
 
@@ -77,7 +77,7 @@ class FMASAC(SoftActorCritic):
     def __init__(self, spec: EnvSpec, cfg: FMASACConfig, seed: int = 0):
         torch.manual_seed(seed)
         self.init_actor_critic(spec, cfg, lambda sizes: {  # + target copies of each
-            "critic": RecurrentAgentNet(sizes.input_dim, spec.n_actions, cfg.hidden_dim, cfg.per_step_gru),
+            "critic": sizes.agent_net(cfg, spec.n_actions),
             "mixer": LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)})
         self.init_temperature(spec, cfg)
 

@@ -110,7 +110,8 @@ class MAPPO(RecurrentLearner):
         torch.manual_seed(seed)
         self.spec, self.cfg = spec, cfg
         self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
-        self.actor = ActorSet(spec.for_networks(self.features), cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        sizes = spec.for_networks(self.features)
+        self.actor = ActorSet(sizes, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru, sizes.make_encoder(cfg))
         value_in = spec.state_dim + (spec.n_agents if self.individual_credit else 0)  # + the UAV's one-hot id
         self.value = nn.Sequential(nn.Linear(value_in, cfg.hidden_dim), nn.ReLU(),
                                    nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))

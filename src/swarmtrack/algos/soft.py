@@ -63,7 +63,7 @@ class RecurrentLearner:
         self.spec, self.cfg = spec, cfg
         self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
         sizes = spec.for_networks(self.features)
-        self.actor = ActorSet(sizes, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru)
+        self.actor = ActorSet(sizes, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru, sizes.make_encoder(cfg))
         critics = make_critics(sizes)
         self.networks = {"actor": self.actor, **critics}
         for name, net in list(self.networks.items()):

@@ -26,9 +26,12 @@ def run_dir(out: str | os.PathLike, entry: GridEntry) -> Path:
 
 
 def entry_spec(entry: GridEntry, profile: Profile):
+    from ..algos import algo_entry
     from ..train import RunSpec
+    from ..train.loop import OFF_POLICY_SETTINGS
 
-    settings = {**{f"train.{k}": v for k, v in profile.train.items()},
+    replay = algo_entry(entry.algo).learner.off_policy  # an on-policy learner refuses replay settings
+    settings = {**{f"train.{k}": v for k, v in profile.train.items() if replay or k not in OFF_POLICY_SETTINGS},
                 **{f"env.{k}": v for k, v in entry.env_overrides}}
     return RunSpec.from_settings(entry.algo, entry.scenario, entry.seed, settings, profile.total_steps)
 

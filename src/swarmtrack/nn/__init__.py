@@ -2,6 +2,7 @@
 
 from .features import Featuriser, body_frame
 from .networks import ActorSet, LinearMonotonicMixer, RecurrentAgentNet, agent_inputs, unroll_per_step
+from .sets import EntitySetEncoder, InputLayout
 
 __all__ = ["Featuriser", "body_frame", "ActorSet", "LinearMonotonicMixer", "RecurrentAgentNet", "agent_inputs",
-           "unroll_per_step"]
+           "unroll_per_step", "EntitySetEncoder", "InputLayout"]

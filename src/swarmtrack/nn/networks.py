@@ -23,13 +23,17 @@ def agent_inputs(obs: torch.Tensor, last_action: torch.Tensor, n_actions: int) -
 
 
 class RecurrentAgentNet(nn.Module):
-    """input -> Linear -> ReLU -> GRU -> Linear(n_out): an actor's logits or a critic's Q per action."""
+    """input -> encoder -> ReLU -> GRU -> Linear(n_out): an actor's logits or a critic's Q per action.
 
-    def __init__(self, input_dim: int, n_out: int, hidden_dim: int = 64, per_step: bool = False):
+    The encoder is one Linear layer over the flat input (fixed slots), unless another module is given
+    (``sets.EntitySetEncoder``: the same weights for every target and neighbour slot)."""
+
+    def __init__(self, input_dim: int, n_out: int, hidden_dim: int = 64, per_step: bool = False,
+                 encoder: nn.Module | None = None):
         super().__init__()
         self.hidden_dim = hidden_dim
         self.per_step = per_step  # unroll whole episodes as a GRUCell loop (the benchmark's reference)
-        self.encoder = nn.Linear(input_dim, hidden_dim)
+        self.encoder = encoder if encoder is not None else nn.Linear(input_dim, hidden_dim)
         self.gru = nn.GRU(hidden_dim, hidden_dim)
         self.head = nn.Linear(hidden_dim, n_out)
 
@@ -91,11 +95,12 @@ class LinearMonotonicMixer(nn.Module):
 class ActorSet(nn.Module):
     """One shared recurrent actor, or one per agent (same interface)."""
 
-    def __init__(self, spec, hidden_dim: int, separate: bool, per_step: bool = False):
+    def __init__(self, spec, hidden_dim: int, separate: bool, per_step: bool = False, make_encoder=None):
         super().__init__()
         count = spec.n_agents if separate else 1
-        self.nets = nn.ModuleList(RecurrentAgentNet(spec.input_dim, spec.n_actions, hidden_dim, per_step)
-                                        for _ in range(count))
+        self.nets = nn.ModuleList(RecurrentAgentNet(spec.input_dim, spec.n_actions, hidden_dim, per_step,
+                                                    make_encoder() if make_encoder else None)
+                                  for _ in range(count))
         self.hidden_dim = hidden_dim
 
     def forward(self, x: torch.Tensor, h0: torch.Tensor | None = None):

@@ -7,6 +7,7 @@ A run is fully described by (scenario + environment overrides, algo + algo confi
 from __future__ import annotations
 
 import dataclasses
+import difflib
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -67,6 +68,13 @@ class Overrides:
     train: dict[str, Any] = field(default_factory=dict)
 
 
+def choices(name: str, valid: set[str]) -> str:
+    """'did you mean ...? valid: ...', the closest names first (for an unknown setting's message)."""
+    close = difflib.get_close_matches(name, sorted(valid), n=3, cutoff=0.6)
+    rest = sorted(valid - set(close))
+    return (f"did you mean {' or '.join(close)}? " if close else "") + f"valid: {', '.join(close + rest)}"
+
+
 def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
     """Sort ``key=value`` pairs onto env / algo / train. Keys may carry the section (``algo.actor_lr``);
     a bare key must name exactly one field. Unknown keys raise ValueError."""
@@ -79,11 +87,12 @@ def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
             if section not in sections:
                 raise ValueError(f"unknown config section {section!r} in {key!r}; use env., algo. or train.")
             if name not in sections[section]:
-                raise ValueError(f"unknown {section} setting {name!r}")
+                raise ValueError(f"unknown {section} setting {name!r}; {choices(name, sections[section])}")
         else:
             owners = [s for s, names in sections.items() if name in names]
             if not owners:
-                raise ValueError(f"unknown setting {name!r} (not an env, algo or train field)")
+                raise ValueError(f"unknown setting {name!r} (not an env, algo or train field); "
+                                 f"{choices(name, set().union(*sections.values()))}")
             if len(owners) > 1:
                 raise ValueError(f"setting {name!r} is ambiguous: write {' or '.join(f'{s}.{name}' for s in owners)}")
             section = owners[0]
@@ -100,6 +109,8 @@ def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
             continue
         value, kind = values[f.name], str(f.type)
         if kind == "bool":
+            if type(value) is int and value in (0, 1):  # --set flag=1 / flag=0
+                value = bool(value)
             if not isinstance(value, bool):
                 raise ValueError(f"{f.name} must be true or false, got {value!r}")
         elif kind == "int":
@@ -116,3 +127,21 @@ def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
                 value = float(value)
         typed[f.name] = value
     return dataclasses.replace(base, **typed)
+
+
+def field_docs(config_type: type) -> dict[str, str]:
+    """Each field's docstring (the string literal under it in the class body), through the base classes."""
+    import ast
+    import inspect
+    import textwrap
+
+    docs: dict[str, str] = {}
+    for cls in reversed(config_type.__mro__):
+        if not dataclasses.is_dataclass(cls):
+            continue
+        body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+        for node, after in zip(body, body[1:], strict=False):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(after, ast.Expr)
+                    and isinstance(after.value, ast.Constant) and isinstance(after.value.value, str)):
+                docs[node.target.id] = " ".join(after.value.value.split())
+    return docs

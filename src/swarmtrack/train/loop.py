@@ -39,7 +39,8 @@ LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it whe
 
 # Settings added to the learner configs after runs were saved without them: a config.yaml that lacks
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
-LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0, "target_memory": False, "credit": "team"}
+LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0, "target_memory": False, "credit": "team",
+                        "encoder": "slots"}
 LEGACY_TRAIN_SETTINGS = {"relabel_ser": False}
 OFF_POLICY_SETTINGS = frozenset({"batch_size", "buffer_size", "updates_per_episode", "relabel_ser"})  # replay only
 BOOKKEEPING_SETTINGS = frozenset({"total_steps", "eval_interval", "eval_episodes", "checkpoint_interval",
@@ -94,9 +95,17 @@ class RunSpec:
     def to_yaml(self) -> str:
         record = {"algo": self.algo, "scenario": self.scenario, "seed": self.seed,
                   "env_overrides": self.env_overrides, "env": self.env_config.to_dict(),
-                  "algo_config": dataclasses.asdict(self.algo_config), "train": dataclasses.asdict(self.train),
+                  "algo_config": dataclasses.asdict(self.algo_config), "train": self.train_record(),
                   "provenance": provenance()}
         return yaml.safe_dump(record, sort_keys=False)
+
+    def train_record(self) -> dict[str, Any]:
+        """The training settings config.yaml records: all but the replay settings an on-policy learner
+        never reads."""
+        record = dataclasses.asdict(self.train)
+        if not algo_entry(self.algo).learner.off_policy:
+            record = {k: v for k, v in record.items() if k not in OFF_POLICY_SETTINGS}
+        return record
 
     def differences(self, other: RunSpec) -> dict[str, Any]:
         """This run's learner and training settings that differ from ``other``'s (values of this one),
@@ -126,6 +135,10 @@ class RunSpec:
                       total_steps: int | None = None) -> RunSpec:
         entry = algo_entry(algo)
         over = split_overrides(settings, entry.config)
+        unread = sorted(set(over.train) & OFF_POLICY_SETTINGS) if not entry.learner.off_policy else []
+        if unread:
+            raise ValueError(f"{algo} learns from fresh episodes, not a replay buffer: it does not read "
+                             f"{', '.join(unread)}")
         algo_cfg = build(entry.config, {**entry.overrides, **over.algo})
         train_values = {**entry.train_overrides, **over.train}
         if total_steps is not None:

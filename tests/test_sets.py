@@ -1,0 +1,122 @@
+"""The entity-set input encoder (nn/sets.py): pooling by hand, slot permutations, any swarm size."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from swarmtrack.algos import FMASAC, MAPPO, FMASACConfig, MAPPOConfig
+from swarmtrack.env import make_config, vector_env
+from swarmtrack.env.observations import TARGET_FEATURES, UAV_FEATURES, ObsLayout
+from swarmtrack.nn import EntitySetEncoder, InputLayout
+from swarmtrack.nn.sets import masked_pool
+from swarmtrack.train.loop import env_spec
+
+
+def test_masked_pool_by_hand():
+    tokens = torch.tensor([[1.0, 0.0], [3.0, 4.0], [100.0, 100.0]])  # the third is masked out
+    mask = torch.tensor([True, True, False])
+    np.testing.assert_allclose(masked_pool(tokens, mask).numpy(), [2.0, 2.0, 3.0, 4.0])
+    # nothing in the set: zeros, not -inf or nan
+    np.testing.assert_array_equal(masked_pool(tokens, torch.zeros(3, dtype=torch.bool)).numpy(), [0.0] * 4)
+    # an empty set (one UAV: no neighbour slots)
+    assert masked_pool(torch.zeros(5, 0, 2), torch.zeros(5, 0, dtype=torch.bool)).shape == (5, 4)
+
+
+def test_split_reads_each_block_and_refuses_a_wrong_width():
+    layout = InputLayout(n_uavs=2, n_targets=2, n_actions=3, memory=False)
+    width = 4 + 2 * TARGET_FEATURES + UAV_FEATURES + 3 + 2
+    x = torch.arange(width, dtype=torch.float32)
+    own, targets, target_mask, uavs, _ = layout.split(x)
+    assert own.tolist() == [0, 1, 2, 3, 20, 21, 22]  # own block, then the last action (the id is not read)
+    assert targets[1].tolist() == [9, 10, 11, 12, 13] and uavs[0].tolist() == [14, 15, 16, 17, 18, 19]
+    assert target_mask.tolist() == [True, True]
+    with pytest.raises(ValueError, match="agent input has"):
+        layout.split(torch.zeros(width + 1))
+
+
+def rollout_obs(scenario: str, steps: int = 30, seed: int = 1) -> torch.Tensor:
+    """[B, T, n, obs_dim] of random-action episodes from their start: real masks, memory that fills."""
+    env = vector_env(scenario, num_envs=6, seed=seed)
+    obs, _ = env.reset()
+    rng = np.random.default_rng(seed)
+    frames = [obs]
+    for _ in range(steps - 1):
+        obs, *_ = env.step(rng.integers(0, 5, size=(6, env.n_uavs)))
+        frames.append(obs)
+    return torch.as_tensor(np.stack(frames, 1))
+
+
+def permute_slots(obs: torch.Tensor, layout: ObsLayout, targets: list[int], uavs: list[int]) -> torch.Tensor:
+    t = obs[..., layout.target_start : layout.uav_start].reshape(*obs.shape[:-1], layout.n_targets, -1)
+    u = obs[..., layout.uav_start :].reshape(*obs.shape[:-1], layout.n_uavs - 1, -1)
+    return torch.cat([obs[..., : layout.target_start], t[..., targets, :].flatten(-2), u[..., uavs, :].flatten(-2)], -1)
+
+
+def sets_learner(scenario: str, memory: bool = True, seed: int = 0) -> FMASAC:
+    spec = env_spec(make_config(scenario))
+    return FMASAC(spec, FMASACConfig(encoder="sets", target_memory=memory, hidden_dim=16), seed=seed)
+
+
+@pytest.mark.parametrize("memory", [False, True])
+def test_permuting_target_or_neighbour_slots_leaves_actor_and_critic_unchanged(memory):
+    learner = sets_learner("3v3", memory)
+    obs = rollout_obs("3v3")
+    B, T1, n = obs.shape[:3]  # T + 1 observations, T actions
+    actions = torch.randint(0, 5, (B, T1 - 1, n), generator=torch.Generator().manual_seed(0))
+    layout = ObsLayout(3, 3)
+
+    def outputs(o):
+        x = learner.inputs({"obs": o, "actions": actions})
+        return learner.actor(x)[0], learner.critic(x)[0]
+
+    logits, q = outputs(obs)
+    assert (obs[..., layout.target_start] > 0.5).any()  # some target in sight, so the test can fail
+    for targets, uavs in (([2, 0, 1], [0, 1]), ([0, 1, 2], [1, 0]), ([1, 2, 0], [1, 0])):
+        p_logits, p_q = outputs(permute_slots(obs, layout, targets, uavs))
+        torch.testing.assert_close(p_logits, logits, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(p_q, q, atol=1e-5, rtol=1e-5)
+    # the fixed-slot encoder is not invariant: the same permutation moves its outputs
+    slots = FMASAC(learner.spec, FMASACConfig(target_memory=memory, hidden_dim=16), seed=0)
+    x, px = (slots.inputs({"obs": o, "actions": actions}) for o in (obs, permute_slots(obs, layout, [2, 0, 1], [1, 0])))
+    assert not torch.allclose(slots.actor(x)[0], slots.actor(px)[0], atol=1e-4)
+
+
+def test_one_set_of_weights_acts_on_three_swarm_sizes():
+    trained = sets_learner("3v3")
+    weights = trained.actor.state_dict()
+    for scenario in ("3v3", "5v5", "10v10"):
+        other = sets_learner(scenario, seed=7)
+        other.actor.load_state_dict(weights)  # strict: same names and shapes whatever n and m
+        policy = other.policy(deterministic=True)
+        env = vector_env(scenario, num_envs=2, seed=0)
+        obs, _ = env.reset()
+        policy.reset(2)
+        action = policy.act(obs)
+        assert action.shape == (2, env.n_uavs) and ((action >= 0) & (action < 5)).all()
+    assert all(p.shape[0] <= 64 for p in weights.values())  # no weight sized by n or m (16 wide here)
+
+
+def test_set_encoder_ignores_the_agent_id():
+    layout = InputLayout(n_uavs=3, n_targets=3, n_actions=5, memory=False)
+    enc = EntitySetEncoder(layout, 8)
+    x = torch.randn(4, ObsLayout(3, 3).obs_dim + 5 + 3)
+    y = x.clone()
+    y[..., -3:] = torch.eye(3)[[2, 0, 1, 1]]
+    torch.testing.assert_close(enc(x), enc(y))
+
+
+def test_mappo_and_fmasac_train_with_the_set_encoder():
+    from helpers import random_batch
+
+    spec = env_spec(make_config("3v3", episode_limit=12))
+    fm = FMASAC(spec, FMASACConfig(encoder="sets", hidden_dim=8), seed=0)
+    before = [p.detach().clone() for p in fm.actor.parameters()]
+    losses = fm.update(random_batch(spec))
+    assert np.isfinite(losses["losses/critic"]) and any(
+        not torch.equal(a, b) for a, b in zip(before, fm.actor.parameters(), strict=True))
+    mappo = MAPPO(spec, MAPPOConfig(encoder="sets", hidden_dim=8), seed=0)
+    assert isinstance(mappo.actor.nets[0].encoder, EntitySetEncoder)
+    with pytest.raises(ValueError, match="encoder"):
+        FMASACConfig(encoder="graph")

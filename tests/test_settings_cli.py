@@ -1,0 +1,77 @@
+"""`--set` as people type it, unknown keys with their valid neighbours, `swarmtrack config`, and
+settings a learner does not read."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from swarmtrack.algos import FMASACConfig
+from swarmtrack.cli import UsageError, main, parse_overrides, read_value
+from swarmtrack.train import RunSpec
+from swarmtrack.train.config import field_docs
+
+
+@pytest.mark.parametrize(("text", "value"), [
+    ("3e-4", 3e-4), ("1E6", 1e6), (".5", 0.5), ("-2.5", -2.5), ("64", 64), ("1_000", 1000),
+    ("true", True), ("Yes", True), ("on", True), ("FALSE", False), ("no", False), ("off", False),
+    ("none", None), ("null", None), ("~", None), ("straight", "straight"), ("body", "body"),
+])
+def test_values_read_as_typed(text, value):
+    got = read_value(text)
+    assert got == value and type(got) is type(value)
+
+
+def test_several_pairs_after_one_set_and_bad_pairs():
+    args = ["--set", "actor_lr=3e-4", "learn_alpha=1", "target_entropy_fraction=none", "--set", "gamma=.95"]
+    from swarmtrack.cli import build_parser
+
+    parsed = build_parser().parse_args(["train", "--algo", "fmasac", *args])
+    settings = parse_overrides(parsed.overrides)
+    assert settings == {"actor_lr": 3e-4, "learn_alpha": 1, "target_entropy_fraction": None, "gamma": 0.95}
+    cfg = RunSpec.from_settings("fmasac", "3v3", 0, settings).algo_config
+    assert (cfg.actor_lr, cfg.learn_alpha, cfg.target_entropy_fraction, cfg.gamma) == (3e-4, True, None, 0.95)
+    assert RunSpec.from_settings("fmasac", "3v3", 0, {"learn_alpha": 0}).algo_config.learn_alpha is False
+    with pytest.raises(ValueError, match="learn_alpha must be true or false"):
+        RunSpec.from_settings("fmasac", "3v3", 0, {"learn_alpha": 2})
+    with pytest.raises(UsageError, match="needs a value"):
+        parse_overrides(["gamma="])
+    with pytest.raises(UsageError, match="run folder go before --set"):
+        parse_overrides(["runs/x"])
+
+
+def test_unknown_keys_name_the_closest_valid_ones(capsys):
+    assert main(["train", "--algo", "fmasac", "--set", "actr_lr=1e-3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did you mean actor_lr" in err and "valid: actor_lr" in err and "n_uavs" in err
+
+
+def test_on_policy_learners_refuse_and_do_not_record_replay_settings(tmp_path, capsys):
+    for key in ("batch_size=8", "buffer_size=100", "updates_per_episode=2", "relabel_ser=false"):
+        assert main(["train", "--algo", "mappo", "--set", key, "--out", str(tmp_path / "x")]) == 2
+        assert "does not read" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    record = yaml.safe_load(RunSpec.from_settings("mappo", "3v3", 0, {}).to_yaml())
+    assert "batch_size" not in record["train"] and "num_envs" in record["train"]
+    assert "batch_size" in yaml.safe_load(RunSpec.from_settings("fmasac", "3v3", 0, {}).to_yaml())["train"]
+
+
+def test_config_lists_every_setting_with_its_value_and_meaning(capsys):
+    assert main(["config", "--algo", "fmasac", "--set", "actor_lr=3e-4"]) == 0
+    out = capsys.readouterr().out
+    assert "actor_lr = 0.0003  # [fmasac/3v3: the field's default is 0.001] Actor learning rate" in out
+    assert "batch_size = 32  # [fmasac/3v3: the field's default is 64]" in out
+    assert "obs_range = 200.0  # d_o: a UAV senses" in out
+    assert main(["config", "--algo", "mappo"]) == 0
+    assert "batch_size" not in capsys.readouterr().out
+    docs = field_docs(FMASACConfig)  # own fields and the base classes'
+    assert docs["td_lambda"].startswith("lambda of the TD(lambda)") and docs["gamma"] == "Discount (Table 4)."
+
+
+def test_a_closed_pipe_ends_quietly():
+    done = subprocess.run(f"{sys.executable} -m swarmtrack.cli config --verbose | head -1", shell=True,
+                          capture_output=True, text=True, timeout=120)
+    assert done.stdout.startswith("# settings of fmasac") and done.stderr == ""

@@ -120,3 +120,21 @@ def test_mappo_and_fmasac_train_with_the_set_encoder():
     assert isinstance(mappo.actor.nets[0].encoder, EntitySetEncoder)
     with pytest.raises(ValueError, match="encoder"):
         FMASACConfig(encoder="graph")
+
+
+def test_a_set_run_evaluates_and_renders_on_other_swarm_sizes(tmp_path, capsys):
+    from swarmtrack.cli import main
+
+    out = tmp_path / "sets"
+    tiny = ["n_uavs=2", "n_targets=2", "episode_limit=10", "num_envs=2", "batch_size=4", "buffer_size=50",
+            "hidden_dim=8", "eval_interval=20", "eval_episodes=2", "checkpoint_interval=20", "target_memory=true"]
+    assert main(["train", "--algo", "fmasac", "--steps", "40", "--out", str(out), "--no-progress",
+                 "--set", "encoder=sets", *tiny]) == 0
+    assert main(["evaluate", str(out), "--scenario", "5v5", "--episodes", "2", "--out", str(tmp_path / "e.json")]) == 0
+    import json
+
+    assert len(json.loads((tmp_path / "e.json").read_text())["per_episode"][0]["uav_tracking_steps"]) == 5
+    assert main(["render", str(out), "--scenario", "3v3", "--set", "n_uavs=4", "n_targets=1",
+                 "--out", str(tmp_path / "r.png")]) == 0
+    assert main(["evaluate", str(out), "--scenario", "3v3", "--set", "n_actions=3", "--episodes", "2"]) == 2
+    assert "chooses among 5 actions, not 3" in capsys.readouterr().err

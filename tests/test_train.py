@@ -210,7 +210,7 @@ def test_cli_train_evaluate_render_and_bad_input(tmp_path, capsys):
         (["train", "--algo", "fmasac", "--set", "actor_lr=fast"], "actor_lr must be a number"),
         (["train", "--algo", "fmasac", "--set", "algo.bogus=1"], "unknown algo setting 'bogus'"),
         (["train", "--resume", str(tmp_path / "missing")], "not a run folder"),
-        (["evaluate", str(out), "--scenario", "5v5"], "cannot act on 5v5"),
+        (["evaluate", str(out), "--scenario", "5v5"], "cannot act with 5 UAVs, 5 targets and 5 actions"),
         (["evaluate", str(out), "--policy", "greedy"], "either RUN_DIR or --policy"),
     ]:
         assert main(argv) == 2, argv

@@ -78,19 +78,14 @@ def _policy(args):
         return make_policy(args.policy, cfg, seed=seed), cfg, scenario, overrides, args.policy
     import torch
 
-    from .train import load_trained_policy
-    from .train.loop import env_spec
+    from .train import RunSpec, load_trained_policy
 
     torch.set_num_threads(1)  # as in training and the grid's evaluations: the same numbers on any machine
-    spec, policy = load_trained_policy(args.run_dir, deterministic=not args.stochastic, seed=seed)
+    spec = RunSpec.load(args.run_dir)
     scenario = args.scenario or spec.scenario
     overrides = {**(spec.env_overrides if args.scenario is None else {}), **overrides}
     cfg = make_config(scenario, **overrides)
-    trained, wanted = env_spec(spec.env_config), env_spec(cfg)
-    if (trained.n_agents, trained.n_actions, trained.obs_dim) != (wanted.n_agents, wanted.n_actions, wanted.obs_dim):
-        raise UsageError(f"the policy in {args.run_dir} was trained on {spec.scenario} "
-                         f"({trained.n_agents} UAVs, {spec.env_config.n_targets} targets); it cannot act on "
-                         f"{scenario} with these settings")
+    _, policy = load_trained_policy(args.run_dir, deterministic=not args.stochastic, seed=seed, env=cfg)
     return policy, cfg, scenario, overrides, str(args.run_dir)
 
 

@@ -6,15 +6,26 @@ from .loop import Run, RunSpec, make_learner
 __all__ = ["Run", "RunSpec", "TrainConfig", "load_trained_policy", "make_learner"]
 
 
-def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, checkpoint=None):
+def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, checkpoint=None, env=None):
     """(spec, policy) of a run folder's latest checkpoint (or of ``checkpoint``, one of its
-    ``checkpoints/step_*`` folders); the policy acts like any other."""
+    ``checkpoints/step_*`` folders); the policy acts like any other.
+
+    ``env`` (an EnvConfig) acts in another environment than the run's. With other swarm sizes only an
+    entity-set actor (``encoder="sets"``) can: its weights do not depend on n or m, and are loaded into an
+    actor built for ``env``; any other run raises ValueError saying why."""
     from .checkpoint import latest_checkpoint, load_state
+    from .loop import check_portable, same_sizes
 
     spec = RunSpec.load(run_dir)
+    if env is not None:
+        check_portable(spec, env, str(run_dir))
     ckpt = latest_checkpoint(run_dir) if checkpoint is None else checkpoint
     if ckpt is None:
         raise ValueError(f"{run_dir} has no checkpoint yet")
-    learner = make_learner(spec)
-    learner.load_state_dict(load_state(ckpt)["learner"])
+    state = load_state(ckpt)["learner"]
+    learner = make_learner(spec, env)
+    if env is None or same_sizes(spec.env_config, env):
+        learner.load_state_dict(state)
+    else:  # another swarm size: the actor alone (the critics' centralised inputs are sized by n and m)
+        learner.actor.load_state_dict(state["actor"])
     return spec, learner.policy(deterministic=deterministic, seed=seed)

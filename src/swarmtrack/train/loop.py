@@ -174,11 +174,37 @@ def env_spec(cfg: EnvConfig) -> EnvSpec:
     return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit, cfg.n_targets, cfg)
 
 
-def make_learner(spec: RunSpec):
+def make_learner(spec: RunSpec, env: EnvConfig | None = None):
+    """The run's learner, built for its own environment or for ``env`` (acting elsewhere)."""
     entry = algo_entry(spec.algo)
-    learner = entry.learner(env_spec(spec.env_config), spec.algo_config, seed=spec.seed)
+    learner = entry.learner(env_spec(spec.env_config if env is None else env), spec.algo_config, seed=spec.seed)
     learner.name = spec.algo
     return learner
+
+
+def same_sizes(a: EnvConfig, b: EnvConfig) -> bool:
+    return (a.n_uavs, a.n_targets, a.n_actions) == (b.n_uavs, b.n_targets, b.n_actions)
+
+
+def check_portable(spec: RunSpec, env: EnvConfig, where: str) -> None:
+    """Raise ValueError unless the run's actor can act in ``env``: the same sizes, or an entity-set actor
+    (one for all UAVs) and the same action set."""
+    trained = spec.env_config
+    if same_sizes(trained, env):
+        return
+    cfg = spec.algo_config
+    why = None
+    if getattr(cfg, "encoder", "slots") != "sets":
+        why = "its networks have fixed input slots (encoder=slots; train with --set encoder=sets for any size)"
+    elif cfg.separate_actors:
+        why = "it has one actor per UAV (separate_actors)"
+    elif trained.n_actions != env.n_actions:
+        why = f"it chooses among {trained.n_actions} actions, not {env.n_actions}"
+    if why:
+        on = f"{spec.scenario}{' with overrides' if spec.env_overrides else ''}"
+        raise ValueError(f"the policy in {where} was trained with {trained.n_uavs} UAVs, {trained.n_targets} "
+                         f"targets and {trained.n_actions} actions ({on}); it cannot act with {env.n_uavs} UAVs, "
+                         f"{env.n_targets} targets and {env.n_actions} actions: {why}")
 
 
 class Run:

@@ -235,3 +235,23 @@ def test_ablations_change_one_setting(tmp_path):
     run.env.reset = spy
     run.train(progress=False)
     assert seen and all((k == 0).all() for k in seen)
+
+
+def test_resume_with_steps_extends_a_finished_run_and_never_cuts_one_back(tmp_path, capsys):
+    out = tmp_path / "ext"
+    sets = [x for k, v in TINY.items() for x in ("--set", f"{k}={v}")]
+    assert main(["train", "--algo", "fmasac", "--steps", "40", "--out", str(out), "--no-progress", *sets]) == 0
+    first = (out / "config.yaml").read_text()
+    assert main(["train", "--resume", str(out), "--steps", "20"]) == 2
+    assert "never cut back" in capsys.readouterr().err and (out / "config.yaml").read_text() == first
+    assert main(["train", "--resume", str(out), "--steps", "80", "--no-progress"]) == 0
+    record = yaml.safe_load((out / "config.yaml").read_text())
+    assert record["train"]["total_steps"] == 80
+    assert record["provenance"] == yaml.safe_load(first)["provenance"]  # still the commit that started it
+    assert latest_checkpoint(out).name == "step_000000080"
+    steps = [int(r["env_steps"]) for r in read_metrics(out)]
+    assert steps == sorted(set(steps)) and steps[-1] == 80
+    last = json.loads((out / "resumes.jsonl").read_text().splitlines()[-1])
+    assert (last["env_steps"], last["total_steps"]) == (40, 80)
+    assert main(["train", "--resume", str(out), "--set", "gamma=0.9"]) == 2
+    assert "give no --algo or --set" in capsys.readouterr().err

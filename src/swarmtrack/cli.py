@@ -136,9 +136,10 @@ def cmd_train(args) -> int:
     from .train import Run, RunSpec
 
     if args.resume:
-        if args.algo or args.overrides or args.steps is not None:
-            raise UsageError("--resume continues a run as configured; give no --algo, --steps or --set with it")
-        run = Run.resume(Path(args.resume))
+        if args.algo or args.overrides:
+            raise UsageError("--resume continues a run as configured; give no --algo or --set with it "
+                             "(--steps N extends it to N steps)")
+        run = Run.resume(Path(args.resume), total_steps=args.steps)
         print(f"resuming {args.resume} at {run.env_steps} of {run.spec.train.total_steps} steps", file=sys.stderr)
     else:
         if not args.algo:
@@ -148,8 +149,17 @@ def cmd_train(args) -> int:
         spec = RunSpec.from_settings(args.algo, scenario, seed, parse_overrides(args.overrides), args.steps)
         out = Path(args.out) if args.out else Path("runs") / f"{args.algo}_{scenario}_seed{seed}"
         run = Run.create(out, spec)
-        print(f"training {args.algo} on {scenario} (seed {seed}, {spec.train.total_steps} steps) in {out}",
+        changed = " ".join(f"{k}={v}" for k, v in spec.env_overrides.items())
+        print(f"training {args.algo} on {scenario}{f' with {changed}' if changed else ''} ({spec.env_config.n_uavs} "
+              f"UAVs, {spec.env_config.n_targets} targets; seed {seed}, {spec.train.total_steps:,} steps) in {out}",
               file=sys.stderr)
+    if run.final_steps != run.spec.train.total_steps:
+        print(f"note: training stops at {run.final_steps:,} steps, after whole rollouts of {run.rollout_steps:,} "
+              "steps", file=sys.stderr)
+    if run.first_update_steps > run.final_steps:
+        print(f"warning: the first update comes after {run.first_update_steps:,} steps (a minibatch of episodes); "
+              f"this run ends at {run.final_steps:,} and will not learn anything. Give --steps "
+              f"{run.first_update_steps:,} or more, or a smaller batch_size", file=sys.stderr)
     run.train(progress=not args.no_progress)
     print(f"done: {run.env_steps} steps, {run.episodes} episodes, {run.wall_time:.0f} s of training; "
           f"metrics in {run.dir / 'metrics.csv'}")
@@ -253,7 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help="train a learner; --resume RUN_DIR continues an interrupted run")
     p.add_argument("--algo", default=None, help=f"one of {', '.join(ALGOS)}")
     _scenario_args(p, seed_help="training seed (default 0): fixes everything")
-    p.add_argument("--steps", type=int, default=None, help="environment steps (default 1,005,000)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="environment steps (default 1,005,000); with --resume, extends the run to this many")
     p.add_argument("--out", default=None, help="run folder (default runs/ALGO_SCENARIO_seedN)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue this run from its last checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

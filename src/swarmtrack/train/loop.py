@@ -27,7 +27,7 @@ from ..env.core import VectorTrackingEnv
 from ..eval.evaluate import run_episodes
 from ..io import atomic_write_bytes, provenance
 from .buffer import EpisodeBuffer
-from .checkpoint import BUFFER_FILE, latest_checkpoint, load_state, save_checkpoint
+from .checkpoint import BUFFER_FILE, checkpoint_steps, latest_checkpoint, load_state, save_checkpoint
 from .config import TrainConfig, build, split_overrides
 from .logger import RunLogger
 from .rollout import collect_episodes
@@ -225,6 +225,7 @@ class Run:
         self.wall_time = 0.0  # training seconds so far, across resumes
         self.window: list[tuple[float, float]] = []  # (return, success) of the last training episodes
         self.last_losses: dict[str, float] = {}
+        self.last_eval: dict[str, Any] = {}
         self.next_eval = tc.eval_interval
         self.next_checkpoint = tc.checkpoint_interval
         self.lock = None  # RUN_DIR/.lock, held while this process trains the folder
@@ -245,9 +246,13 @@ class Run:
         return run
 
     @classmethod
-    def resume(cls, run_dir: Path) -> Run:
+    def resume(cls, run_dir: Path, total_steps: int | None = None) -> Run:
+        """Continue a run from its latest checkpoint; ``total_steps`` extends it (or sets a new end not
+        below the steps already done), which config.yaml and resumes.jsonl then record."""
         spec = RunSpec.load(run_dir)
         lock = lock_run_dir(run_dir)
+        if total_steps is not None and total_steps != spec.train.total_steps:
+            spec = cls.extend(run_dir, spec, total_steps)
         run = cls(run_dir, spec)
         run.lock = lock
         ckpt = latest_checkpoint(run_dir)
@@ -258,6 +263,23 @@ class Run:
         run.logger = RunLogger(run_dir, resume_steps=run.env_steps)
         run.record_resume()
         return run
+
+    @staticmethod
+    def extend(run_dir: Path, spec: RunSpec, total_steps: int) -> RunSpec:
+        """Set the run's end to ``total_steps`` in config.yaml (only that value changes; the file keeps the
+        commit that started the run)."""
+        if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < 1:
+            raise ValueError(f"--steps must be a positive integer, got {total_steps!r}")
+        ckpt = latest_checkpoint(run_dir)
+        done = checkpoint_steps(ckpt) if ckpt is not None else 0
+        if total_steps < done:
+            raise ValueError(f"{run_dir} has already trained {done} steps; --steps {total_steps} would end it before "
+                             "that (a run is extended, never cut back)")
+        path = Path(run_dir) / "config.yaml"
+        record = yaml.safe_load(path.read_text())
+        record["train"]["total_steps"] = total_steps
+        atomic_write_bytes(path, yaml.safe_dump(record, sort_keys=False).encode())
+        return dataclasses.replace(spec, train=dataclasses.replace(spec.train, total_steps=total_steps))
 
     def close(self) -> None:
         """Close the logs and let another process take the folder (as the end of this process would)."""
@@ -273,7 +295,8 @@ class Run:
         import json
 
         line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-                "env_steps": self.env_steps, "commit": provenance()["commit"]}
+                "env_steps": self.env_steps, "total_steps": self.spec.train.total_steps,
+                "commit": provenance()["commit"]}
         with open(self.dir / RESUMES_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
 
@@ -313,7 +336,9 @@ class Run:
         if progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=tc.total_steps, initial=self.env_steps, unit="step", unit_scale=True,
+            # one bar tick per rollout; the bar ends where the loop does (the first whole rollout at or past
+            # total_steps); tqdm's rate is the one speed shown (wall time, evaluations included)
+            bar = tqdm(total=self.final_steps, initial=self.env_steps, unit="step", unit_scale=True,
                        desc=f"{self.spec.algo} {self.spec.scenario} seed {self.spec.seed}", dynamic_ncols=True)
         try:
             while self.env_steps < tc.total_steps:
@@ -364,11 +389,32 @@ class Run:
                 self.last_losses = self.learner.update(self.buffer.sample(tc.batch_size, self.rng, kappa))
                 self.update_credit -= 1.0
 
+    @property
+    def rollout_steps(self) -> int:
+        return self.spec.train.num_envs * self.spec.env_config.episode_limit
+
+    @property
+    def final_steps(self) -> int:
+        """Where training stops: whole rollouts, so the first multiple of a rollout at or past total_steps."""
+        left = max(self.spec.train.total_steps - self.env_steps, 0)
+        return self.env_steps + -(-left // self.rollout_steps) * self.rollout_steps
+
+    @property
+    def first_update_steps(self) -> int:
+        """Environment steps before the first gradient step: a full minibatch of episodes in the buffer
+        (off-policy), or the first rollout (on-policy)."""
+        if not self.learner.off_policy:
+            return self.rollout_steps
+        episodes = -(-self.spec.train.batch_size // self.spec.train.num_envs) * self.spec.train.num_envs
+        return episodes * self.spec.env_config.episode_limit
+
     def _postfix(self) -> dict[str, str]:
-        post = {"sps": f"{self.env_steps / max(self.wall_time, 1e-9):.0f}"}
-        if self.window:
+        post = {}
+        if self.window:  # the last training episodes (exploring); eval_* are the held-out greedy ones
             ret, suc = np.mean(self.window, axis=0)
-            post.update(success=f"{suc:.2f}", ret=f"{ret:.0f}")
+            post.update(train_success=f"{suc:.2f}", train_ret=f"{ret:.0f}")
+        if self.last_eval:
+            post.update(eval_success=f"{self.last_eval['success_rate']:.2f}")
         if "alpha" in self.last_losses:
             post["alpha"] = f"{self.last_losses['alpha']:.3f}"
         return post
@@ -386,4 +432,5 @@ class Run:
                "train_return": float(window[0]), "train_success_rate": float(window[1]),
                **{k: v for k, v in self.last_losses.items() if k in ("alpha", "entropy") or k.startswith("losses/")}}
         self.logger.row(row)
+        self.last_eval = row
         return row

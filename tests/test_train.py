@@ -255,3 +255,35 @@ def test_resume_with_steps_extends_a_finished_run_and_never_cuts_one_back(tmp_pa
     assert (last["env_steps"], last["total_steps"]) == (40, 80)
     assert main(["train", "--resume", str(out), "--set", "gamma=0.9"]) == 2
     assert "give no --algo or --set" in capsys.readouterr().err
+
+
+def tb_steps(run_dir: Path) -> dict[str, list[int]]:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    acc = EventAccumulator(str(run_dir / "tb"))
+    acc.Reload()
+    return {tag: [e.step for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]}
+
+
+def test_tensorboard_keeps_one_point_per_step_through_a_crash_and_resume(tmp_path):
+    import shutil
+
+    spec = tiny_spec(steps=80, checkpoint_interval=40, eval_interval=20, keep_checkpoints=5)
+    run = Run.create(tmp_path / "tb", spec)
+    run.train(progress=False)
+    run.close()
+    # as if killed after the events of steps 60 and 80 but before the checkpoint at 80 was written
+    shutil.rmtree(tmp_path / "tb" / "checkpoints" / "step_000000080")
+    (tmp_path / "tb" / "checkpoints" / "latest").write_text("step_000000040")
+    resumed = Run.resume(tmp_path / "tb")
+    assert resumed.env_steps == 40
+    resumed.train(progress=False)
+    resumed.close()
+    steps = tb_steps(tmp_path / "tb")
+    assert {"eval/success_rate", "train/mean_return", "loss/critic"} <= set(steps)
+    assert steps["eval/success_rate"] == [20, 40, 60, 80]  # none dropped (40 kept), none twice (60, 80)
+    events = list((tmp_path / "tb" / "tb").iterdir())
+    noop = Run.resume(tmp_path / "tb")  # finished: nothing to train, no new event file
+    noop.train(progress=False)
+    noop.close()
+    assert sorted((tmp_path / "tb" / "tb").iterdir()) == sorted(events)

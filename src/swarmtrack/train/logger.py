@@ -15,19 +15,44 @@ COLUMNS = ("env_steps", "episodes", "wall_time", "mean_return", "success_rate", 
            "entropy", "losses/critic", "losses/actor", "losses/alpha")
 
 
+# metrics.csv column -> TensorBoard tag: held-out evaluation, training episodes, losses, each a group
+TAGS = {"mean_return": "eval/mean_return", "success_rate": "eval/success_rate",
+        "tracked_targets": "eval/tracked_targets", "mean_uav_target_distance": "eval/mean_uav_target_distance",
+        "mean_uav_uav_distance": "eval/mean_uav_uav_distance", "train_return": "train/mean_return",
+        "train_success_rate": "train/success_rate", "episodes": "train/episodes", "wall_time": "train/wall_time_s",
+        "alpha": "train/alpha", "entropy": "train/policy_entropy", "losses/critic": "loss/critic",
+        "losses/actor": "loss/actor", "losses/alpha": "loss/alpha"}
+
+
 class RunLogger:
+    """Appends evaluation rows to metrics.csv and the same values to TensorBoard (``tensorboard --logdir
+    RUN_DIR/tb``, or a folder of runs).
+
+    On resume from a checkpoint at step S, rows after S are dropped from metrics.csv, and the event
+    writer asks TensorBoard to purge the events after S (``purge_step`` S + 1: the row at S itself was
+    written before the checkpoint and is not logged again). The writer opens at the first row, so a
+    resume with nothing left to train adds no event file."""
+
     def __init__(self, run_dir: Path, resume_steps: int | None = None):
         self.path = Path(run_dir) / "metrics.csv"
+        self.tb_dir = Path(run_dir) / "tb"
+        self.purge_step = None if resume_steps is None else resume_steps + 1
         if resume_steps is not None:
             self._truncate(resume_steps)
         elif not self.path.exists():
             atomic_write_bytes(self.path, (",".join(COLUMNS) + "\n").encode())
-        try:
-            from torch.utils.tensorboard import SummaryWriter
+        self.tb: Any = None
+        self.tb_closed = False
 
-            self.tb = SummaryWriter(str(Path(run_dir) / "tb"), purge_step=resume_steps)
-        except ImportError:  # tensorboard not installed: csv only
-            self.tb = None
+    def _writer(self) -> Any:
+        if self.tb is None and not self.tb_closed:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError:  # tensorboard not installed: csv only
+                self.tb_closed = True
+                return None
+            self.tb = SummaryWriter(str(self.tb_dir), purge_step=self.purge_step)
+        return self.tb
 
     def _truncate(self, env_steps: int) -> None:
         """Drop rows written after the checkpoint we resume from: the csv stays monotone, no duplicates."""
@@ -49,14 +74,16 @@ class RunLogger:
         self.scalars(values, int(values["env_steps"]))
 
     def scalars(self, values: dict[str, Any], step: int) -> None:
-        if self.tb is None:
+        tb = self._writer()
+        if tb is None:
             return
         for key, value in values.items():
             if key != "env_steps" and isinstance(value, (int, float)) and not isinstance(value, bool):
-                self.tb.add_scalar(key, value, step)
+                tb.add_scalar(TAGS.get(key, key), value, step)
+        tb.flush()
 
     def close(self) -> None:
         if self.tb is not None:
             self.tb.flush()
             self.tb.close()
-            self.tb = None  # closing twice is harmless
+        self.tb, self.tb_closed = None, True  # closing twice is harmless

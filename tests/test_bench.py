@@ -41,10 +41,10 @@ def test_result_is_well_formed(tiny: dict) -> None:
 
 def test_format_table_renders(tiny: dict) -> None:
     text = format_table(tiny)
-    assert "swarmtrack core" in text and "VMAS simple_spread" in text and "core/VMAS" in text
-    assert "swarmtrack wrapper" in text and "mpe2 simple_spread" in text
+    assert "swarmtrack core" in text and "swarmtrack wrapper" in text
     assert "| 3 | 1 |" in text and "| 3 | 4 |" in text
-    assert "n/a" in text  # no peers: their columns and ratios are n/a
+    # no peer was run: no peer columns of n/a, and the note says why
+    assert "VMAS" not in text.split("Note")[0] and "mpe2" not in text and "n/a" not in text and "not run" in text
 
 
 def test_format_table_ratio() -> None:

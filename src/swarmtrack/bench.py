@@ -380,14 +380,15 @@ def format_table(result: dict[str, Any]) -> str:
     def cell(x: float | None) -> str:
         return "n/a" if x is None else human(x)
 
+    peers = any(w in ("vmas", "mpe2") for (w, _, _) in rate)  # --no-peers: our columns only
     batched = sorted({(n, b) for (w, n, b) in rate if w in ("core", "vmas")})
-    t1 = _markdown(["agents", "num_envs", "swarmtrack core", "VMAS simple_spread", "core/VMAS"],
+    t1 = _markdown(["agents", "num_envs", "swarmtrack core", "VMAS simple_spread", "core/VMAS"][: 5 if peers else 3],
                    [[str(n), str(b), cell(get("core", n, b)), cell(get("vmas", n, b)),
-                     _ratio(get("core", n, b), get("vmas", n, b))] for n, b in batched])
+                     _ratio(get("core", n, b), get("vmas", n, b))][: 5 if peers else 3] for n, b in batched])
     single = sorted({n for (w, n, _) in rate if w in ("wrapper", "mpe2")})
-    t2 = _markdown(["agents", "swarmtrack wrapper", "mpe2 simple_spread", "wrapper/mpe2"],
+    t2 = _markdown(["agents", "swarmtrack wrapper", "mpe2 simple_spread", "wrapper/mpe2"][: 4 if peers else 2],
                    [[str(n), cell(get("wrapper", n, 1)), cell(get("mpe2", n, 1)),
-                     _ratio(get("wrapper", n, 1), get("mpe2", n, 1))] for n in single])
+                     _ratio(get("wrapper", n, 1), get("mpe2", n, 1))][: 4 if peers else 2] for n in single])
     parts = ["Agent-steps per second, batched (one CPU thread each):", "", t1, "",
              "Agent-steps per second, PettingZoo ParallelEnv, one env:", "", t2]
     notes = [n for n in result.get("notes", []) if "not installed" in n or "not run" in n]

@@ -274,7 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
     p.add_argument("--policy", default=None, help="random, greedy, tracker or oracle (instead of RUN_DIR)")
     _scenario_args(p)
-    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--episodes", type=int, default=100, help="held-out episodes (default 100)")
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
     p.add_argument("--out", default=None, help="eval.json path (default RUN_DIR/eval.json, or ./eval.json)")
     p.add_argument("--violins", default=None, metavar="FILE.png",
@@ -289,9 +289,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="FILE.png or FILE.gif")
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("bound", help="the reachability upper bound on success_rate")
-    _scenario_args(p)
-    p.add_argument("--episodes", type=int, default=100)
+    p = sub.add_parser("bound", help="the reachability upper bound on success_rate of a scenario")
+    p.add_argument("--scenario", default="3v3", help=f"preset: {', '.join(SCENARIOS)} (default 3v3)")
+    p.add_argument("--set", dest="overrides", action="extend", nargs="+", metavar="KEY=VALUE",
+                   help="override environment parameters, e.g. --set spawn_fraction=1")
+    p.add_argument("--seed", type=int, default=None, help="evaluation seed (default 12345)")
+    p.add_argument("--episodes", type=int, default=100, help="episodes to measure it on (default 100)")
     p.set_defaults(func=cmd_bound)
 
     p = sub.add_parser("config", help="every setting --set takes for a learner, with its value and meaning")
@@ -307,7 +310,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-peers", action="store_true", help="skip VMAS and mpe2")
     p.add_argument("--only", choices=("env", "update"), default=None,
                    help="run one part and keep the other part of an existing --out file")
-    p.add_argument("--out", default="results/bench.json")
+    p.add_argument("--out", default="runs/bench.json",
+                   help="results JSON, with a markdown table beside it (default runs/bench.json; the committed "
+                        "results/bench.json is written only when named)")
     p.set_defaults(func=cmd_bench)
 
     from .experiments.profiles import PROFILES

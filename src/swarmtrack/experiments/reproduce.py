@@ -171,5 +171,7 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
 
         written = aggregate(profile, out, results or str(Path(out) / "results"),
                             pretrained or str(Path(out) / "pretrained"))
-        print(f"wrote {', '.join(str(p) for p in written)}")
+        folders = sorted({str(p.parent) for p in written})
+        report = next((p for p in written if p.name == "REPORT.md"), None)
+        print(f"wrote {len(written)} files in {', '.join(folders)}" + (f"; start with {report}" if report else ""))
     return 1 if failures else 0

@@ -1,0 +1,154 @@
+"""Zero-shot transfer: policies trained on 3v3 with entity-set networks (``encoder=sets``), evaluated
+unchanged on other swarm sizes, beside the reference policies on the same episodes.
+
+    python scripts/transfer.py          # evaluates what is missing (cached), writes the table and figure
+
+Reads the run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets`` (their
+latest checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
+policy's most likely action), and writes ``results/transfer.md`` and ``results/transfer.png``. Results are
+cached in ``runs/transfer/`` by run, checkpoint and scenario; nothing in the outputs is typed by hand.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+ABLATION = ROOT / "runs" / "ablation"
+CACHE = ROOT / "runs" / "transfer"
+RESULTS = ROOT / "results"
+EPISODES = 100
+# label -> (preset, overrides): the paper's three sizes, their uniform-spawn twins, and n != m
+SCENARIOS = {
+    "3v3": ("3v3", {}), "5v5": ("5v5", {}), "10v10": ("10v10", {}),
+    "5 UAVs, 3 targets (3v3 map)": ("3v3", {"n_uavs": 5}), "3 UAVs, 5 targets (3v3 map)": ("3v3", {"n_targets": 5}),
+    "3v3-uniform": ("3v3-uniform", {}), "5v5-uniform": ("5v5-uniform", {}), "10v10-uniform": ("10v10-uniform", {}),
+}
+REFERENCES = ("greedy", "tracker", "oracle")
+# the rows of learning_ablation.py that train set-encoder policies on 3v3 -> their label here
+SET_ROWS = {"individual-credit-target-memory-sets": "FMASAC (sets, memory), trained on 3v3",
+            "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3"}
+
+
+def learned_runs() -> dict[str, list[Path]]:
+    """label -> the finished-or-not run folders of each set-encoder row that have a checkpoint."""
+    from swarmtrack.train.checkpoint import latest_checkpoint
+
+    out: dict[str, list[Path]] = {}
+    for prefix, label in SET_ROWS.items():
+        folders = sorted(p for p in ABLATION.glob(f"{prefix}_seed*") if p.is_dir() and latest_checkpoint(p))
+        if folders:
+            out[label] = folders
+    return out
+
+
+def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
+    """Cached {success, targets, return} of one policy on one scenario."""
+    from swarmtrack.env import make_config
+    from swarmtrack.eval import EVAL_SEED, run_episodes
+
+    key = "".join(c if c.isalnum() else "-" for c in f"{policy_name}_{scenario}_{sorted(overrides.items())}")
+    path = CACHE / f"{key}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    cfg = make_config(scenario, **overrides)
+    m = run_episodes(make(cfg), cfg, episodes=EPISODES, seed=EVAL_SEED)
+    result = {"success": float(m.success_rate), "targets": float(m.tracked_targets.mean()),
+              "return": float(m.returns.mean()), "bound": float(m.reachability_bound)}
+    CACHE.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result))
+    return result
+
+
+def main() -> int:
+    import torch
+
+    from swarmtrack.policies import make_policy
+    from swarmtrack.train import load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
+
+    torch.set_num_threads(1)
+    rows: dict[str, dict[str, list[dict]]] = {}
+    steps: dict[str, list[int]] = {}
+    for label, folders in learned_runs().items():
+        for folder in folders:
+            ckpt = latest_checkpoint(folder)
+            steps.setdefault(label, []).append(checkpoint_steps(ckpt))
+            name = f"{folder.name}@{ckpt.name}"
+            for scen_label, (scenario, overrides) in SCENARIOS.items():
+                def make(cfg, folder=folder, ckpt=ckpt):
+                    return load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
+                rows.setdefault(label, {}).setdefault(scen_label, []).append(evaluate(name, make, scenario, overrides))
+            print(f"evaluated {name}", file=sys.stderr)
+    for ref in REFERENCES:
+        for scen_label, (scenario, overrides) in SCENARIOS.items():
+            rows.setdefault(ref, {})[scen_label] = [evaluate(ref, lambda cfg, r=ref: make_policy(r, cfg, seed=0),
+                                                             scenario, overrides)]
+    write_table(rows, steps)
+    write_figure(rows)
+    return 0
+
+
+def cell(results: list[dict], key: str, digits: int) -> str:
+    values = [r[key] for r in results]
+    mean = f"**{np.mean(values):.{digits}f}**"
+    return mean if len(values) == 1 else f"{mean} ({' '.join(f'{v:.{digits}f}' for v in values)})"
+
+
+def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[int]]) -> None:
+    bounds = {s: rows["oracle"][s][0]["bound"] for s in SCENARIOS}
+    lines = ["# Zero-shot transfer across swarm sizes", "",
+             "Made by `python scripts/transfer.py`. Success rate (and distinct targets tracked) on the same 100 "
+             "held-out episodes per scenario (seed 12345), the policy's most likely action. The learned policies "
+             "were trained on 3v3 only, with entity-set networks (`--set encoder=sets target_memory=true`), and "
+             "act unchanged on every row: one set of weights for any number of UAVs and targets. Each learned "
+             "cell is the mean over seeds, then each seed.", ""]
+    for label, s in steps.items():
+        lines.append(f"- {label}: seeds' checkpoints at {', '.join(f'{x:,}' for x in s)} steps.")
+    header = ["scenario", "bound", *rows.keys()]
+    lines += ["", "Success rate:", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for scen in SCENARIOS:
+        lines.append(f"| {scen} | {bounds[scen]:.2f} | " + " | ".join(cell(rows[p][scen], "success", 3) for p in rows)
+                     + " |")
+    lines += ["", "Distinct targets tracked (of m):", "", "| " + " | ".join(h for h in header if h != "bound") + " |",
+              "|" + "---|" * (len(header) - 1)]
+    for scen in SCENARIOS:
+        lines.append(f"| {scen} | " + " | ".join(cell(rows[p][scen], "targets", 2) for p in rows) + " |")
+    lines += ["", "Size-specific and fine-tuned policies on 5v5 and 10v10 are not in this table: those runs have "
+              "not been trained yet.", ""]
+    (RESULTS / "transfer.md").write_text("\n".join(lines))
+    print(f"wrote {RESULTS / 'transfer.md'}")
+
+
+def write_figure(rows: dict[str, dict[str, list[dict]]]) -> None:
+    from matplotlib.figure import Figure
+
+    sizes = ("3v3", "5v5", "10v10")
+    fig = Figure(figsize=(6.4, 4.0), dpi=120)
+    ax = fig.add_subplot()
+    for name, by_scen in rows.items():
+        means = [np.mean([r["success"] for r in by_scen[s]]) for s in sizes]
+        style = "-o" if name not in REFERENCES else "--s"
+        ax.plot(range(len(sizes)), means, style, label=name)
+        for k, s in enumerate(sizes):  # each seed as a dot
+            if len(by_scen[s]) > 1:
+                ax.plot([k] * len(by_scen[s]), [r["success"] for r in by_scen[s]], ".", color=ax.lines[-1].get_color(),
+                        alpha=0.5)
+    ax.set_xticks(range(len(sizes)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in sizes])
+    ax.set_ylim(0, 1.02)
+    ax.set_ylabel("held-out success rate")
+    ax.set_title("Trained on 3v3, evaluated unchanged on larger swarms")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    fig.savefig(RESULTS / "transfer.png")
+    print(f"wrote {RESULTS / 'transfer.png'}")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT / "src"))
+    sys.exit(main())

@@ -58,6 +58,16 @@ class EnvConfig:
     """Metres per unit inside the boundary penalty's exponent (our choice; keeps it dimensionless)."""
     spawn_fraction: float = 0.25
     """f: start positions are uniform in the central square of side f * L."""
+    failure_step: int = -1
+    """Robustness tests (ours, not the paper's): at this time step (after this many steps) the last
+    ``failed_uavs`` UAVs fail: from then on they stay where they are and no longer sense, track, talk
+    or count in any reward term or metric (the others carry on as a smaller swarm). -1 (the
+    default): no UAV fails."""
+    failed_uavs: int = 1
+    """How many UAVs (the highest-numbered) fail at ``failure_step``."""
+    message_loss: float = 0.0
+    """Robustness tests (ours): each message between UAVs in communication range (a neighbour slot of
+    the observation) is lost with this probability at every step, independently. 0: none (default)."""
 
     def __post_init__(self) -> None:
         for f in fields(self):  # numpy scalars and integral floats (from YAML or argparse) become plain types
@@ -132,6 +142,12 @@ def validate(cfg: EnvConfig) -> None:
         )
     if not 0 < cfg.spawn_fraction <= 1:
         raise ValueError(f"spawn_fraction must be in (0, 1], got {cfg.spawn_fraction!r}")
+    if cfg.failure_step < -1:
+        raise ValueError(f"failure_step must be -1 (no failure) or a step >= 0, got {cfg.failure_step}")
+    if cfg.failure_step >= 0 and not 1 <= cfg.failed_uavs < cfg.n_uavs:
+        raise ValueError(f"failed_uavs must be between 1 and n_uavs - 1 ({cfg.n_uavs - 1}), got {cfg.failed_uavs}")
+    if not 0 <= cfg.message_loss <= 1:
+        raise ValueError(f"message_loss must be in [0, 1], got {cfg.message_loss!r}")
     if cfg.target_motion not in TARGET_MOTIONS:
         raise ValueError(f"target_motion must be one of {', '.join(TARGET_MOTIONS)}, got {cfg.target_motion!r}")
 

@@ -118,7 +118,15 @@ class VectorTrackingEnv:
         self.kappa = given.get("kappa", np.zeros(self.num_envs))
         self.t = 0
         self._needs_reset = False
+        if self.config.message_loss > 0:  # one stream per env and episode, like every other draw
+            self._loss_rngs = [np.random.default_rng([int(k), 0x6D5]) for k in np.atleast_1d(self._episode_keys)]
         return self.observe(), {"t": 0}
+
+    @property
+    def alive(self) -> int:
+        """UAVs still working now (all of them unless ``failure_step`` has come): the first ``alive``."""
+        cfg = self.config
+        return self.n_uavs - cfg.failed_uavs if 0 <= cfg.failure_step <= self.t else self.n_uavs
 
     def _check_options(self, options: dict[str, Any]) -> dict[str, np.ndarray]:
         B, n, m, L = self.num_envs, self.n_uavs, self.n_targets, self.config.map_size
@@ -156,12 +164,20 @@ class VectorTrackingEnv:
             raise EpisodeOverError("the episode is over (or was never started): call reset() first")
         actions = self._check_actions(actions)
         B, n, m = self.num_envs, self.n_uavs, self.n_targets
+        alive = self.alive
+        if alive < n:  # the failed UAVs stay where they are
+            frozen = (self.uav_xy[:, alive:].copy(), self.uav_heading[:, alive:].copy())
         bad = K.step_dynamics(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy,
                               self.target_heading, actions, self._episode_keys, self.t, self._p)
         if bad >= 0:
             raise ValueError(f"actions must be in [0, {self.n_actions}), got {actions[bad].tolist()} "
                              f"in env {bad}")
+        if alive < n:
+            self.uav_xy[:, alive:], self.uav_heading[:, alive:] = frozen
+            self.last_rate[:, alive:] = 0.0
         self.t += 1
+        if self.alive < n:
+            return self._step_with_failures()
         info = {
             "tracking": np.empty((B, n)), "collision": np.empty((B, n)), "boundary": np.empty((B, n)),
             "ser": np.empty(B), "nearest_target_distance": np.empty((B, n)),
@@ -171,6 +187,31 @@ class VectorTrackingEnv:
         K.rewards(self.uav_xy, self.target_xy, self.kappa, self._p, info["tracking"], info["collision"],
                   info["boundary"], info["ser"], reward, info["nearest_target_distance"],
                   info["nearest_uav_distance"], info["target_tracked"])
+        info["tracked"] = info["tracking"] > 0.0
+        info["kappa"] = self.kappa.copy()
+        info["t"] = self.t
+        truncated = np.full(B, self.t >= self.config.episode_limit)
+        self._needs_reset = bool(truncated[0])
+        return self.observe(), reward, np.zeros(B, dtype=np.bool_), truncated, info
+
+    def _step_with_failures(self):
+        """The rest of step() once UAVs have failed: rewards and metrics of the working UAVs as a swarm
+        of their own; the failed ones get zeros (nothing tracked, no penalty) and NaN distances (the
+        metrics average over the working UAVs)."""
+        B, n, m, a = self.num_envs, self.n_uavs, self.n_targets, self.alive
+        sub = {"tracking": np.empty((B, a)), "collision": np.empty((B, a)), "boundary": np.empty((B, a)),
+               "ser": np.empty(B), "nearest_target_distance": np.empty((B, a)),
+               "nearest_uav_distance": np.empty((B, a)), "target_tracked": np.empty((B, m), dtype=np.bool_)}
+        reward = np.empty(B)
+        K.rewards(np.ascontiguousarray(self.uav_xy[:, :a]), self.target_xy, self.kappa, self._p, sub["tracking"],
+                  sub["collision"], sub["boundary"], sub["ser"], reward, sub["nearest_target_distance"],
+                  sub["nearest_uav_distance"], sub["target_tracked"])
+        info: dict[str, Any] = {"ser": sub["ser"], "target_tracked": sub["target_tracked"]}
+        for key, fill in (("tracking", 0.0), ("collision", 0.0), ("boundary", 0.0),
+                          ("nearest_target_distance", np.nan), ("nearest_uav_distance", np.nan)):
+            full = np.full((B, n), fill)
+            full[:, :a] = sub[key]
+            info[key] = full
         info["tracked"] = info["tracking"] > 0.0
         info["kappa"] = self.kappa.copy()
         info["t"] = self.t
@@ -192,8 +233,22 @@ class VectorTrackingEnv:
     def observe(self) -> np.ndarray:
         """Observations of the current state: float32 [B, n, obs_dim] (layout in observations.py)."""
         obs = np.empty((self.num_envs, self.n_uavs, self.obs_dim), dtype=np.float32)
-        K.observe(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy, self.target_heading,
-                  self._p, obs)
+        alive = self.alive
+        if alive == self.n_uavs:
+            K.observe(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy, self.target_heading,
+                      self._p, obs)
+        else:  # the working UAVs observe each other as a smaller swarm; failed ones fill the last slots
+            sub = np.empty((self.num_envs, alive, ObsLayout(alive, self.n_targets).obs_dim), dtype=np.float32)
+            K.observe(np.ascontiguousarray(self.uav_xy[:, :alive]), np.ascontiguousarray(self.uav_heading[:, :alive]),
+                      np.ascontiguousarray(self.last_rate[:, :alive]), self.target_xy, self.target_heading, self._p,
+                      sub)
+            obs[:] = 0.0  # a failed UAV observes nothing and is never anyone's neighbour
+            obs[:, :alive, : sub.shape[-1]] = sub
+        if self.config.message_loss > 0 and self.n_uavs > 1:
+            lay = self.layout
+            slots = obs[:, :, lay.uav_start :].reshape(self.num_envs, self.n_uavs, self.n_uavs - 1, -1)
+            lost = np.stack([rng.random((self.n_uavs, self.n_uavs - 1)) for rng in self._loss_rngs])
+            slots[lost < self.config.message_loss] = 0.0
         return obs
 
     def state(self) -> np.ndarray:

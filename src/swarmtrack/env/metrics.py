@@ -124,9 +124,10 @@ class EpisodeMetrics:
 
     @property
     def mean_uav_target_distance(self) -> float:
-        return float(self.nearest_target_distance.mean())
+        """Mean over steps, episodes and working UAVs (a failed UAV's distances are NaN)."""
+        return float(np.nanmean(self.nearest_target_distance))
 
     @property
     def mean_uav_uav_distance(self) -> float:
-        d = self.nearest_uav_distance
-        return float(d.mean()) if np.isfinite(d).all() else float("nan")
+        d = self.nearest_uav_distance[~np.isnan(self.nearest_uav_distance)]
+        return float(d.mean()) if d.size and np.isfinite(d).all() else float("nan")

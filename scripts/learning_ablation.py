@@ -262,6 +262,7 @@ def table() -> None:
              "return at 300k | return at 1M | targets tracked at 1M (of 3) | train min/run |",
              "|---|---|---|---|---|---|---|---|---|"]
     csv_rows = []
+    summary: dict[str, dict[int, list[dict]]] = {}
     for name, (algo, _steps, _settings) in VARIANTS.items():
         cells = {m: [] for m in MILESTONES}
         seeds, mins = [], []
@@ -280,6 +281,7 @@ def table() -> None:
                                      "checkpoint": ckpt.name, **r})
         if not seeds:
             continue
+        summary[name] = cells
         changed = ", ".join(f"{k}={v}" for k, v in differences_from_paper(algo, run_dir(name, seeds[0])).items())
         done = [x for x in mins if x is not None]
         running = [s for s in seeds if not finished(name, s)]
@@ -303,9 +305,12 @@ def table() -> None:
                          f" | {fmt([{'return': r['mean_return']} for r in rs], 'return', 0)} |")
     lines += ["", "References on the same episodes:", "", "| policy | success | return | targets tracked (of 3) |",
               "|---|---|---|---|"]
+    references = {}
     for name in REFERENCES:
         m = run_episodes(make_policy(name, cfg, seed=0), cfg, episodes=100, seed=EVAL_SEED)
         lines.append(f"| {name} | {m.success_rate:.3f} | {m.returns.mean():.1f} | {m.tracked_targets.mean():.2f} |")
+        references[name] = {"success": m.success_rate, "return": float(m.returns.mean()),
+                            "tracked_targets": float(m.tracked_targets.mean())}
         bound = m.reachability_bound
     lines += [f"| reachability bound | {bound:.3f} | | |", ""]
     lines += ["Machine: " + os.uname().nodename.split(".")[0] + f" ({os.cpu_count()} cores), one torch thread per "
@@ -323,7 +328,55 @@ def table() -> None:
     w.writeheader()
     w.writerows(csv_rows)
     atomic_write_bytes(out / "learning_ablation.csv", buf.getvalue().encode())
+    write_readme_results(summary, references)
     print("\n".join(lines))
+
+
+README = ROOT / "README.md"
+RESULTS_START, RESULTS_END = "<!-- results:start -->", "<!-- results:end -->"
+PAPER_SUCCESS_3V3 = "1.00"  # the paper's Table 5, FMASAC on 3v3
+
+
+def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: dict[str, dict]) -> None:
+    """The README's results table (between its markers) from the same held-out evaluations as the table:
+    the default rows at both milestones, the main job (FMASAC seed 0 at 300k), the references."""
+    from swarmtrack.experiments.stats import bootstrap_ci
+
+    fm, mappo = DEFAULT_ROWS
+    def row(label, rs, note=""):
+        if not rs:
+            return None
+        succ = [r["success"] for r in rs]
+        ci = bootstrap_ci(succ) if len(rs) > 1 else None
+        seeds = f" ({' '.join(f'{v:.3f}' for v in succ)}; 95% interval {ci[0]:.3f}-{ci[1]:.3f})" if ci else ""
+        return (f"| {label}{note} | {np.mean(succ):.3f}{seeds} | {np.mean([r['tracked_targets'] for r in rs]):.2f} | "
+                f"{np.mean([r['return'] for r in rs]):.0f} |")
+    main_job = [r for r, s in zip(summary[fm][300_000], SEEDS, strict=False) if s == 0][:1]
+    rows = [row("the main job (FMASAC, 300k steps, seed 0)", main_job),
+            row("FMASAC, 300k steps, seeds 0-4", summary[fm][300_000]),
+            row("FMASAC, full budget (1,005,000 steps), seeds 0-4", summary[fm][1_005_000]),
+            row("MAPPO, full budget, seeds 0-4", summary[mappo][1_005_000])]
+    rows += [f"| {label} | {references[name]['success']:.3f} | {references[name]['tracked_targets']:.2f} | "
+             f"{references[name]['return']:.0f} |" for name, label in (("greedy", "greedy heuristic (no memory)"),
+                                                                     ("tracker", "tracker heuristic (memory)"),
+                                                                     ("oracle", "oracle (sees every target)"))]
+    rows.append(f"| the paper's FMASAC | {PAPER_SUCCESS_3V3} | 3 | |")
+    block = "\n".join([RESULTS_START, "",
+                       "3v3, the same 100 held-out episodes for every row (made by "
+                       "`python scripts/learning_ablation.py table`, which also writes "
+                       "[results/learning_ablation.md](results/learning_ablation.md)):", "",
+                       "| policy | success | targets tracked (of 3) | mean return |", "|---|---|---|---|",
+                       *[r for r in rows if r], "", RESULTS_END])
+    text = README.read_text()
+    if RESULTS_START not in text or RESULTS_END not in text:
+        print(f"{README} has no results markers; left as it is")
+        return
+    head, rest = text.split(RESULTS_START, 1)
+    _, tail = rest.split(RESULTS_END, 1)
+    from swarmtrack.io import atomic_write_bytes
+
+    atomic_write_bytes(README, (head + block + tail).encode())
+    print(f"updated the results table in {README}")
 
 
 # rows whose median seed (by success at the last milestone) goes to pretrained/, under these names

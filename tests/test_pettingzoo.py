@@ -56,7 +56,8 @@ def test_spaces_and_observations_inside_them(scenario, overrides):
         else:
             obs, infos = env.reset(seed=8)
         assert set(obs) == set(env.agents) == set(env.possible_agents)
-        assert infos == {a: {} for a in env.agents}
+        assert set(infos) == set(env.agents) and all(set(i) == INFO_KEYS for i in infos.values())
+        assert all(not i["tracked"] and i["tracking"] == 0.0 for i in infos.values())
         steps = 0
         while env.agents:
             for a in env.agents:
@@ -233,3 +234,43 @@ def test_render_rgb_array():
 def test_bad_render_mode():
     with pytest.raises(ValueError, match="render_mode"):
         parallel_env("3v3", render_mode="ascii")
+
+
+def test_state_space_holds_state_and_max_cycles_sets_the_episode_limit():
+    env = parallel_env("3v3", max_cycles=25)
+    assert env.config.episode_limit == 25
+    env.reset(seed=3)
+    for _ in range(25):
+        assert env.state_space.contains(env.state())
+        env.step({a: 4 for a in env.agents})
+    assert not env.agents  # truncated after max_cycles steps
+    with pytest.raises(ValueError, match="disagree"):
+        parallel_env("3v3", max_cycles=25, episode_limit=30)
+
+
+def test_max_cycles_test_of_pettingzoo():
+    from pettingzoo.test import max_cycles_test
+
+    class Module:  # max_cycles_test wants a module with env() and parallel_env() taking max_cycles
+        parallel_env = staticmethod(parallel_env)
+        env = staticmethod(swarmtrack.env.aec_env)
+
+    max_cycles_test(Module)
+
+
+def test_render_accepts_a_legacy_mode_argument():
+    env = parallel_env("3v3", render_mode="rgb_array")
+    env.reset(seed=0)
+    assert env.render("rgb_array").ndim == 3 and env.render().ndim == 3
+
+
+def test_spaces_do_not_keep_envs_alive():
+    import gc
+    import weakref
+
+    env = parallel_env("10v10")
+    env.observation_space("uav_0"), env.action_space("uav_0")
+    ref = weakref.ref(env)
+    del env
+    gc.collect()
+    assert ref() is None

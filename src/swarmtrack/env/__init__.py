@@ -4,7 +4,7 @@ from .config import PARAMETERS, SCENARIOS, EnvConfig, make_config, ser_weight
 from .core import EpisodeOverError, VectorTrackingEnv, compute_observations, compute_rewards, vector_env
 from .entropy import entropy_distance, spatial_entropy
 from .observations import ObsLayout
-from .pettingzoo_env import TrackingParallelEnv, parallel_env
+from .pettingzoo_env import TrackingParallelEnv, aec_env, parallel_env
 
 __all__ = [
     "PARAMETERS",
@@ -14,6 +14,7 @@ __all__ = [
     "ObsLayout",
     "TrackingParallelEnv",
     "VectorTrackingEnv",
+    "aec_env",
     "compute_observations",
     "compute_rewards",
     "entropy_distance",

@@ -7,8 +7,9 @@
 | observations | ``Box(obs_dim,)`` float32, the layout of ``swarmtrack.env.observations`` |
 | reward | the shared team reward, the same for every agent (fully cooperative) |
 | episode | truncated after ``episode_limit`` steps; never terminated |
-| infos | per agent: ``tracking``, ``collision``, ``boundary`` (floats), ``tracked`` (bool), and the shared ``ser``, ``kappa`` |
-| arguments | ``scenario`` (a preset name of ``SCENARIOS`` or an ``EnvConfig``), ``render_mode`` (None, "rgb_array", "human"), any ``EnvConfig`` field by name |
+| infos | per agent: ``tracking``, ``collision``, ``boundary`` (floats), ``tracked`` (bool), and the shared ``ser``, ``kappa``; ``reset`` gives the same keys with neutral values (0, False, and the episode's kappa) |
+| state | ``state()`` float32 in ``state_space`` (a Box), the global state for centralised critics |
+| arguments | ``scenario`` (a preset name of ``SCENARIOS`` or an ``EnvConfig``), ``render_mode`` (None, "rgb_array", "human"), any ``EnvConfig`` field by name, and ``max_cycles`` (PettingZoo's name for ``episode_limit``) |
 
 It is a thin adapter over the batched core with one env: the numbers are the core's, step for step.
 
@@ -21,7 +22,6 @@ Version history: v0 (swarmtrack 0.1.0), first release.
 
 from __future__ import annotations
 
-import functools
 import warnings
 from typing import Any
 
@@ -68,15 +68,16 @@ class TrackingParallelEnv(ParallelEnv):
         low, high = self.core.layout.bounds(config)
         self.observation_spaces = {a: spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(config.n_actions) for a in self.possible_agents}
+        # the global state's values are positions and velocities scaled to about [-1, 1], headings as
+        # cos/sin and the time fraction; its exact bounds are not tabulated, so the Box is loose
+        self.state_space = spaces.Box(-np.inf, np.inf, shape=(self.core.state_dim,), dtype=np.float32)
         self._seeded = False
         self._history: list[dict[str, Any]] = []
         self._figure = None
 
-    @functools.cache  # noqa: B019 - the API test wants the same object every call
     def observation_space(self, agent: str) -> spaces.Box:
-        return self.observation_spaces[agent]
+        return self.observation_spaces[agent]  # the same object every call, as the API test wants
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
         return self.action_spaces[agent]
 
@@ -100,7 +101,9 @@ class TrackingParallelEnv(ParallelEnv):
         self._seeded = True
         self.agents = self.possible_agents[:]
         self._history = [self.snapshot()]
-        return self._obs_dict(obs), {agent: {} for agent in self.agents}
+        kappa = float(self.core.kappa[0])
+        neutral = {"tracking": 0.0, "collision": 0.0, "boundary": 0.0, "tracked": False, "ser": 0.0, "kappa": kappa}
+        return self._obs_dict(obs), {agent: dict(neutral) for agent in self.agents}
 
     def step(self, actions: dict[str, Any]):
         if not self.agents:
@@ -146,7 +149,9 @@ class TrackingParallelEnv(ParallelEnv):
         """The global state (for centralised critics and mixers)."""
         return self.core.state()[0]
 
-    def render(self):
+    def render(self, mode: str | None = None):
+        """The last frame (``rgb_array``) or a window (``human``); ``mode`` is accepted and ignored for
+        callers of the old Gym API (RLlib passes it): the env's ``render_mode`` decides."""
         if self.render_mode is None:
             warnings.warn("render() called without a render_mode", stacklevel=2)
             return None
@@ -176,5 +181,19 @@ class TrackingParallelEnv(ParallelEnv):
 
 def parallel_env(scenario: str | EnvConfig = "3v3", render_mode: str | None = None,
                  **overrides: Any) -> TrackingParallelEnv:
-    """The PettingZoo ParallelEnv for a named preset (or a config) with parameter overrides."""
+    """The PettingZoo ParallelEnv for a named preset (or a config) with parameter overrides
+    (``max_cycles``, PettingZoo's name, sets ``episode_limit``)."""
+    if "max_cycles" in overrides:
+        cycles = overrides.pop("max_cycles")
+        if "episode_limit" in overrides and overrides["episode_limit"] != cycles:
+            raise ValueError(f"max_cycles={cycles!r} and episode_limit={overrides['episode_limit']!r} disagree")
+        overrides["episode_limit"] = cycles
     return TrackingParallelEnv(make_config(scenario, **overrides), render_mode=render_mode)
+
+
+def aec_env(scenario: str | EnvConfig = "3v3", render_mode: str | None = None, **overrides: Any):
+    """The same environment as a PettingZoo AEC env (agents act in turn; PettingZoo's standard
+    conversion of the ParallelEnv)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))

@@ -15,6 +15,32 @@ from typing import Any
 from . import __version__
 
 
+def check_writable(path: str | os.PathLike) -> None:
+    """Raise ValueError unless ``path`` is absent or a regular file that is not a symlink: a write here
+    replaces nothing but a file of ours (no device, FIFO, socket or directory) and follows no link."""
+    path = Path(path)
+    if str(path) in ("", ".") or path.name in ("", ".", ".."):
+        raise ValueError(f"{str(path)!r} is not a file name")
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        return
+    import stat
+
+    if stat.S_ISLNK(st.st_mode):
+        raise ValueError(f"{path} is a symbolic link; writes here follow no link (remove it or write elsewhere)")
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file (a device, FIFO or socket)"
+        raise ValueError(f"{path} is {kind}; refusing to replace it")
+
+
+def open_append(path: str | os.PathLike, newline: str | None = None):
+    """Open a file of ours for appending (metrics.csv, resumes.jsonl), refusing links and special files."""
+    check_writable(path)
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+    return open(os.open(path, flags, 0o644), "a", newline=newline)
+
+
 def atomic_write_with(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
     """Call ``write(tmp)`` on a fresh temporary name beside ``path``, then rename it into place.
 
@@ -22,6 +48,7 @@ def atomic_write_with(path: str | os.PathLike, write: Callable[[str], None]) -> 
     temporary file is removed and an existing ``path`` is left as it was.
     """
     path = Path(path)
+    check_writable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = str(path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
     try:

@@ -15,6 +15,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from ..io import open_append
 from .backends import BACKENDS, run_local, run_ray
 from .grid import prune, run_dir, status, steps_done
 from .profiles import GridEntry, get_profile
@@ -133,7 +134,7 @@ def record_invocation(out: str, settings: dict[str, Any]) -> None:
     Path(out).mkdir(parents=True, exist_ok=True)
     line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"), **settings,
             "commit": git_commit()}
-    with open(Path(out) / HISTORY_FILE, "a") as f:  # one short append per invocation: a log, not a result
+    with open_append(Path(out) / HISTORY_FILE) as f:  # one short append per invocation: a log, not a result
         f.write(json.dumps(line) + "\n")
 
 

@@ -68,8 +68,11 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     root = Path(run_dir) / "checkpoints"
     pointer = root / "latest"
     if pointer.exists():
-        candidate = root / pointer.read_text().strip()
-        if (candidate / STATE_FILE).exists():
+        name = pointer.read_text().strip()
+        candidate = root / name
+        # only a checkpoint folder of this run: a name, not a path that leaves it (a garbled or hostile
+        # pointer falls back to the newest complete checkpoint)
+        if Path(name).name == name and name.startswith("step_") and (candidate / STATE_FILE).exists():
             return candidate
     complete = sorted(p for p in root.glob("step_*") if (p / STATE_FILE).exists())
     return complete[-1] if complete else None

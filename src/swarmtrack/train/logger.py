@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..io import atomic_write_bytes
+from ..io import atomic_write_bytes, check_writable, open_append
 
 COLUMNS = ("env_steps", "episodes", "wall_time", "mean_return", "success_rate", "tracked_targets",
            "mean_uav_target_distance", "mean_uav_uav_distance", "train_return", "train_success_rate", "alpha",
@@ -37,6 +37,9 @@ class RunLogger:
         self.path = Path(run_dir) / "metrics.csv"
         self.tb_dir = Path(run_dir) / "tb"
         self.purge_step = None if resume_steps is None else resume_steps + 1
+        check_writable(self.path)  # before anything is written: no link or special file in the run
+        if self.tb_dir.is_symlink() or (self.tb_dir.exists() and not self.tb_dir.is_dir()):
+            raise ValueError(f"{self.tb_dir} is a link or not a folder; event files go into a folder of the run")
         if resume_steps is not None:
             self._truncate(resume_steps)
         elif not self.path.exists():
@@ -67,7 +70,7 @@ class RunLogger:
         atomic_write_bytes(self.path, buf.getvalue().encode())
 
     def row(self, values: dict[str, Any]) -> None:
-        with open(self.path, "a", newline="") as f:
+        with open_append(self.path, newline="") as f:
             csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore").writerow(
                 {k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v) for k, v in values.items()})
             f.flush()

@@ -25,7 +25,7 @@ from ..algos.base import EnvSpec
 from ..env.config import EnvConfig, make_config, ser_weight
 from ..env.core import VectorTrackingEnv
 from ..eval.evaluate import run_episodes
-from ..io import atomic_write_bytes, provenance
+from ..io import atomic_write_bytes, check_writable, open_append, provenance
 from .buffer import EpisodeBuffer
 from .checkpoint import BUFFER_FILE, checkpoint_steps, latest_checkpoint, load_state, save_checkpoint
 from .config import TrainConfig, build, split_overrides
@@ -61,7 +61,9 @@ def lock_run_dir(run_dir: Path):
         import fcntl
     except ImportError:  # not POSIX: no guard
         return None
-    handle = open(Path(run_dir) / LOCK_FILE, "a+")  # noqa: SIM115 (held open: the lock lives as long as it)
+    check_writable(Path(run_dir) / LOCK_FILE)  # a link here would have its target's contents replaced
+    fd = os.open(Path(run_dir) / LOCK_FILE, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    handle = open(fd, "a+")  # noqa: SIM115 (held open: the lock lives as long as it)
     try:
         fcntl.lockf(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -297,7 +299,7 @@ class Run:
         line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "env_steps": self.env_steps, "total_steps": self.spec.train.total_steps,
                 "commit": provenance()["commit"]}
-        with open(self.dir / RESUMES_FILE, "a") as f:
+        with open_append(self.dir / RESUMES_FILE) as f:
             f.write(json.dumps(line) + "\n")
 
     def state(self) -> dict[str, Any]:

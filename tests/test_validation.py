@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from swarmtrack.env import parallel_env, vector_env
+from swarmtrack.env import make_config, parallel_env, vector_env
 
 FACTORIES = {
     "vector_env": lambda scenario="3v3", **kw: vector_env(scenario, **kw),
@@ -343,3 +343,33 @@ def test_wrapper_only_warns_on_unknown_reset_option():
     assert set(obs) == set(env.possible_agents)
     _, _, _, _, infos = env.step(OK)
     assert infos["uav_0"]["kappa"] == 0.0  # the misspelt kappa was not applied
+
+
+@pytest.mark.parametrize(("uav", "target", "pattern"), [
+    (np.full((3_000_000, 3, 2), 1000.0), np.full((1, 3, 2), 1000.0), "target_xy must have shape"),
+    (np.zeros((4, 3, 1)), np.zeros((4, 3, 1)), "uav_xy must have shape"),
+    (np.full((1, 3, 2), np.nan), np.zeros((1, 3, 2)), "must be finite"),
+    ("abc", np.zeros((1, 3, 2)), "numeric array"),
+])
+def test_public_reward_helper_checks_shapes_before_the_kernels(uav, target, pattern):
+    from swarmtrack.env import compute_rewards
+
+    with pytest.raises(ValueError, match=pattern):
+        compute_rewards(make_config("3v3"), uav, target)
+
+
+def test_observation_helper_checks_the_config_sizes():
+    from swarmtrack.env import compute_observations
+
+    with pytest.raises(ValueError, match="uav_heading must have shape"):
+        compute_observations(make_config("3v3"), np.zeros((2, 3, 2)), np.zeros((2, 4)), np.zeros((2, 3, 2)),
+                             np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("setting", ["updates_per_episode=inf", "target_entropy=nan", "initial_alpha=1e300",
+                                     "actor_lr=1e300"])
+def test_non_finite_or_absurd_learner_numbers_are_refused(setting, capsys):
+    from swarmtrack.cli import main
+
+    assert main(["train", "--algo", "fmasac", "--steps", "800", "--out", "/nonexistent/x", "--set", setting]) == 2
+    assert "finite number of reasonable size" in capsys.readouterr().err

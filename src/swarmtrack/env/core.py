@@ -272,9 +272,25 @@ def vector_env(scenario: str | EnvConfig = "3v3", num_envs: int = 1, seed: int =
                              seed_domain=seed_domain)
 
 
-def _batched(arr: Any, tail: int) -> np.ndarray:
-    a = np.ascontiguousarray(arr, dtype=np.float64)
+def _batched(arr: Any, tail: int, name: str = "input") -> np.ndarray:
+    try:
+        a = np.ascontiguousarray(arr, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a numeric array, got {type(arr).__name__}") from None
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} must be finite (no NaN or inf)")
     return a[None] if a.ndim == tail else a
+
+
+def _check_state(B: int | None, **arrays: tuple[np.ndarray, tuple[int, ...]]) -> int:
+    """Each array must have shape (B, *tail); returns B. The compiled kernels trust shapes, so nothing
+    unchecked reaches them."""
+    for name, (arr, tail) in arrays.items():
+        if arr.ndim != len(tail) + 1 or arr.shape[1:] != tail or (B is not None and arr.shape[0] != B):
+            want = f"({'B' if B is None else B}, {', '.join(map(str, tail))})"
+            raise ValueError(f"{name} must have shape {want} (or unbatched {tail}), got {arr.shape}")
+        B = arr.shape[0] if B is None else B
+    return B
 
 
 def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, np.ndarray]:
@@ -282,8 +298,12 @@ def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, n
 
     Returns tracking, collision, boundary [B, n], ser [B], reward [B] and the distances the metrics use.
     """
-    uav_xy, target_xy = _batched(uav_xy, 2), _batched(target_xy, 2)
+    uav_xy, target_xy = _batched(uav_xy, 2, "uav_xy"), _batched(target_xy, 2, "target_xy")
+    if uav_xy.ndim != 3 or target_xy.ndim != 3:
+        raise ValueError(f"uav_xy and target_xy must be [B, n, 2] and [B, m, 2], got {uav_xy.shape} and "
+                         f"{target_xy.shape}")
     B, n, m = uav_xy.shape[0], uav_xy.shape[1], target_xy.shape[1]
+    _check_state(B, uav_xy=(uav_xy, (n, 2)), target_xy=(target_xy, (m, 2)))
     out = {name: np.empty((B, n)) for name in ("tracking", "collision", "boundary", "nearest_target_distance",
                                                "nearest_uav_distance")}
     out.update(ser=np.empty(B), reward=np.empty(B), target_tracked=np.empty((B, m), dtype=np.bool_))
@@ -296,9 +316,12 @@ def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, n
 def compute_observations(cfg: EnvConfig, uav_xy, uav_heading, target_xy, target_heading,
                          last_rate=None) -> np.ndarray:
     """Observations [B, n, obs_dim] of a given state (batched or unbatched inputs)."""
-    uav_xy, target_xy = _batched(uav_xy, 2), _batched(target_xy, 2)
-    uav_heading, target_heading = _batched(uav_heading, 1), _batched(target_heading, 1)
-    last_rate = np.zeros_like(uav_heading) if last_rate is None else _batched(last_rate, 1)
+    uav_xy, target_xy = _batched(uav_xy, 2, "uav_xy"), _batched(target_xy, 2, "target_xy")
+    uav_heading, target_heading = _batched(uav_heading, 1, "uav_heading"), _batched(target_heading, 1, "target_heading")
+    last_rate = np.zeros_like(uav_heading) if last_rate is None else _batched(last_rate, 1, "last_rate")
+    n, m = cfg.n_uavs, cfg.n_targets  # the observation layout is the config's
+    _check_state(None, uav_xy=(uav_xy, (n, 2)), uav_heading=(uav_heading, (n,)), target_xy=(target_xy, (m, 2)),
+                 target_heading=(target_heading, (m,)), last_rate=(last_rate, (n,)))
     obs = np.empty((*uav_heading.shape, ObsLayout.of(cfg).obs_dim), dtype=np.float32)
     K.observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, _params(cfg), obs)
     return obs

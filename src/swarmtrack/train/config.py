@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -123,6 +124,8 @@ def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
                 pass
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"{f.name} must be a number, got {value!r}")
+            elif not math.isfinite(value) or abs(value) > 1e12:
+                raise ValueError(f"{f.name} must be a finite number of reasonable size, got {value!r}")
             else:
                 value = float(value)
         typed[f.name] = value

@@ -163,7 +163,7 @@ class VectorTrackingEnv:
         if self._needs_reset:
             raise EpisodeOverError("the episode is over (or was never started): call reset() first")
         actions = self._check_actions(actions)
-        B, n, m = self.num_envs, self.n_uavs, self.n_targets
+        B, n = self.num_envs, self.n_uavs
         alive = self.alive
         if alive < n:  # the failed UAVs stay where they are
             frozen = (self.uav_xy[:, alive:].copy(), self.uav_heading[:, alive:].copy())
@@ -176,17 +176,7 @@ class VectorTrackingEnv:
             self.uav_xy[:, alive:], self.uav_heading[:, alive:] = frozen
             self.last_rate[:, alive:] = 0.0
         self.t += 1
-        if self.alive < n:
-            return self._step_with_failures()
-        info = {
-            "tracking": np.empty((B, n)), "collision": np.empty((B, n)), "boundary": np.empty((B, n)),
-            "ser": np.empty(B), "nearest_target_distance": np.empty((B, n)),
-            "nearest_uav_distance": np.empty((B, n)), "target_tracked": np.empty((B, m), dtype=np.bool_),
-        }
-        reward = np.empty(B)
-        K.rewards(self.uav_xy, self.target_xy, self.kappa, self._p, info["tracking"], info["collision"],
-                  info["boundary"], info["ser"], reward, info["nearest_target_distance"],
-                  info["nearest_uav_distance"], info["target_tracked"])
+        reward, info = self._rewards(self.alive)
         info["tracked"] = info["tracking"] > 0.0
         info["kappa"] = self.kappa.copy()
         info["t"] = self.t
@@ -194,30 +184,25 @@ class VectorTrackingEnv:
         self._needs_reset = bool(truncated[0])
         return self.observe(), reward, np.zeros(B, dtype=np.bool_), truncated, info
 
-    def _step_with_failures(self):
-        """The rest of step() once UAVs have failed: rewards and metrics of the working UAVs as a swarm
-        of their own; the failed ones get zeros (nothing tracked, no penalty) and NaN distances (the
-        metrics average over the working UAVs)."""
-        B, n, m, a = self.num_envs, self.n_uavs, self.n_targets, self.alive
-        sub = {"tracking": np.empty((B, a)), "collision": np.empty((B, a)), "boundary": np.empty((B, a)),
-               "ser": np.empty(B), "nearest_target_distance": np.empty((B, a)),
-               "nearest_uav_distance": np.empty((B, a)), "target_tracked": np.empty((B, m), dtype=np.bool_)}
+    def _rewards(self, alive: int) -> tuple[np.ndarray, dict[str, Any]]:
+        """The team reward [B] and the per-UAV reward terms and distances of the current state. With
+        failed UAVs, those of the first ``alive`` UAVs as a swarm of their own; the failed ones get zeros
+        (nothing tracked, no penalty) and NaN distances (the metrics average over the working UAVs)."""
+        B, n, m, a = self.num_envs, self.n_uavs, self.n_targets, alive
+        per_uav = ("tracking", "collision", "boundary", "nearest_target_distance", "nearest_uav_distance")
+        info: dict[str, Any] = {k: np.empty((B, a)) for k in per_uav}
+        info.update(ser=np.empty(B), target_tracked=np.empty((B, m), dtype=np.bool_))
         reward = np.empty(B)
-        K.rewards(np.ascontiguousarray(self.uav_xy[:, :a]), self.target_xy, self.kappa, self._p, sub["tracking"],
-                  sub["collision"], sub["boundary"], sub["ser"], reward, sub["nearest_target_distance"],
-                  sub["nearest_uav_distance"], sub["target_tracked"])
-        info: dict[str, Any] = {"ser": sub["ser"], "target_tracked": sub["target_tracked"]}
-        for key, fill in (("tracking", 0.0), ("collision", 0.0), ("boundary", 0.0),
-                          ("nearest_target_distance", np.nan), ("nearest_uav_distance", np.nan)):
-            full = np.full((B, n), fill)
-            full[:, :a] = sub[key]
-            info[key] = full
-        info["tracked"] = info["tracking"] > 0.0
-        info["kappa"] = self.kappa.copy()
-        info["t"] = self.t
-        truncated = np.full(B, self.t >= self.config.episode_limit)
-        self._needs_reset = bool(truncated[0])
-        return self.observe(), reward, np.zeros(B, dtype=np.bool_), truncated, info
+        uav_xy = self.uav_xy if a == n else np.ascontiguousarray(self.uav_xy[:, :a])
+        K.rewards(uav_xy, self.target_xy, self.kappa, self._p, info["tracking"], info["collision"],
+                  info["boundary"], info["ser"], reward, info["nearest_target_distance"],
+                  info["nearest_uav_distance"], info["target_tracked"])
+        if a < n:
+            for key in per_uav:
+                full = np.full((B, n), np.nan if key.startswith("nearest") else 0.0)
+                full[:, :a] = info[key]
+                info[key] = full
+        return reward, info
 
     def _check_actions(self, actions) -> np.ndarray:
         arr = np.asarray(actions)

@@ -46,8 +46,8 @@ RELABEL = {**UPDATES, "relabel_ser": True}
 MEMORY = {**RELABEL, "target_memory": True}
 MAPPO_BODY64 = {**MAPPO_PAPER, "obs_frame": "body", "num_envs": 64}
 MAPPO_MEMORY = {**MAPPO_BODY64, "target_memory": True}
-INDIVIDUAL = {**RELABEL, "credit": "individual"}  # = today's fmasac defaults (checked by the table stage)
-MAPPO_INDIVIDUAL = {**MAPPO_BODY64, "credit": "individual"}  # = today's mappo defaults
+INDIVIDUAL = {**RELABEL, "credit": "individual"}  # + target memory = today's fmasac defaults (checked by `table`)
+MAPPO_INDIVIDUAL = {**MAPPO_BODY64, "credit": "individual"}  # + target memory = today's mappo defaults
 
 # name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above
 # ("+ no SER" replaces the SER reward altogether, as the paper's fmasac-no-ser ablation does).
@@ -89,7 +89,6 @@ TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, indi
                ("mappo defaults + target memory", (3, 4)), ("+ individual credit, target memory, sets", (0,)),
                ("mappo defaults + target memory, sets", (0, 1, 2)),
                ("+ individual credit, target memory", (2, 3, 4)),
-               ("+ individual credit, target memory, sets", (1,)),
                ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
                ("+ SER relabelled, target memory", (1, 2, 3, 4)),
                ("mappo + body, 64/rollout, target memory", (1, 2, 3, 4)),
@@ -116,7 +115,7 @@ FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
            "+ SER relabelled, td_lambda 0.9": "defaults--td-lambda-0-9",
            "+ SER relabelled, reward scale 0.1": "defaults--reward-scale-0-1"}
 # today's defaults (check_defaults makes sure they are)
-DEFAULT_ROWS = ("+ individual credit", "mappo + body, 64/rollout, individual credit")
+DEFAULT_ROWS = ("+ individual credit, target memory", "mappo defaults + target memory")
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -380,8 +379,8 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
 
 
 # rows whose median seed (by success at the last milestone) goes to pretrained/, under these names
-EXPORTS = {"+ individual credit": "fmasac_3v3_defaults",
-           "mappo + body, 64/rollout, individual credit": "mappo_3v3_defaults"}
+EXPORTS = {"+ individual credit, target memory": "fmasac_3v3_defaults",
+           "mappo defaults + target memory": "mappo_3v3_defaults"}
 
 
 def export(dest: Path) -> None:

@@ -104,12 +104,14 @@ class LearnerConfig:
     """Network input featurisation (nn/features.py): "body" rotates the observation's world-frame
     vectors into each UAV's heading frame (ours; measured in results/learning_ablation.md), "world"
     feeds the observation as it is (the paper's setting)."""
-    target_memory: bool = False
+    target_memory: bool = True
     """Append each UAV's memory of every target it has seen (last-seen position and heading,
-    dead-reckoned, as the tracker policy keeps it; nn/features.py) to its network inputs. Off by
-    default, as in the paper (results/learning_ablation.md): with team credit it did not help (FMASAC
-    0.087 against 0.263 at 300k steps, seed 0); with individual credit it did (MAPPO 0.739 against
-    0.664 at 1M, 3 seeds; FMASAC 0.593 at 300k, 2 seeds), not yet measured on 5 seeds."""
+    dead-reckoned, as the tracker policy keeps it; nn/features.py) to its network inputs (ours; the
+    paper's networks see the current observation only, ``-paper`` entries turn it off). With
+    individual credit it helps every learner measured (results/learning_ablation.md, 3v3 at 1M steps,
+    the same seeds with and without): FMASAC and MAPPO gain 5 to 8 points of success; with team
+    credit it did not help (FMASAC 0.087 against 0.263 at 300k steps, seed 0). It needs the tracking
+    environment's layout: an opaque observation gets no memory."""
     credit: str = "individual"
     """Whose reward trains each UAV: "individual" (ours), the UAV's own reward terms (tracking,
     collision, boundary) plus an equal share of the SER term; "team", the team reward for every UAV

@@ -151,7 +151,7 @@ def test_png_single_uav(tmp_path):
 def test_gif_one_frame_per_snapshot(tmp_path):
     history = straight_history(steps=12)
     out = tmp_path / "episode.gif"
-    write_gif(CFG, history, out, fps=5, size=160)
+    write_gif(CFG, history, out, fps=5, size=160, frame_step=1, colors=256, legend=False)
     frames = iio.imread(out, index=None)
     assert frames.shape[:3] == (13, 160, 160)
     assert iio.immeta(out).get("loop") == 0
@@ -162,13 +162,46 @@ def test_gif_one_frame_per_snapshot(tmp_path):
     assert (frames[0] != frames[-1]).any()
 
 
+def test_gif_defaults_skip_frames_keep_the_last_and_add_title_legend_and_scale(tmp_path):
+    history = straight_history(steps=12)
+    plain, dressed = tmp_path / "plain.gif", tmp_path / "dressed.gif"
+    write_gif(CFG, history, plain, size=160, frame_step=1, colors=256, legend=False)
+    write_gif(CFG, history, dressed, size=160, title="a title")
+    frames = iio.imread(dressed, index=None)
+    assert len(frames) == 7  # snapshots 0, 2, ..., 12: every second one, and the last
+    assert len(np.unique(frames.reshape(-1, frames.shape[-1]), axis=0)) <= 64
+    top = slice(0, 5)  # the title's band: one colour (the background) without a title
+
+    def colours(img):
+        return len(np.unique(img[top][..., :3].reshape(-1, 3), axis=0))
+
+    assert colours(iio.imread(plain, index=0)) == 1 and colours(frames[0]) > 1
+    assert dressed.stat().st_size < plain.stat().st_size
+
+
+def test_nice_scale_lengths():
+    from swarmtrack.env.render import nice_length
+
+    assert [nice_length(x) for x in (3.0, 199.0, 200.0, 450.0, 999.0, 2400.0)] == [2, 100, 200, 200, 500, 2000]
+
+
+def test_target_trackers_name_the_nearest_uav_in_range():
+    from swarmtrack.env.render import target_trackers
+
+    cfg = make_config("3v3", n_uavs=2, n_targets=1)
+    snap = {"uav_xy": np.array([[0.0, 0.0], [150.0, 0.0]]), "uav_heading": np.zeros(2),
+            "target_xy": np.array([[100.0, 0.0]]), "target_heading": np.zeros(1), "t": 0}
+    far = {**snap, "target_xy": np.array([[900.0, 900.0]]), "t": 1}
+    assert target_trackers(cfg, [snap, far]).tolist() == [[1], [-1]]
+
+
 def test_save_episode_dispatch_and_overwrite(tmp_path):
     history = straight_history(steps=5)
     save_episode(CFG, history, tmp_path / "a.gif", size=96)
     save_episode(CFG, history, tmp_path / "a.gif", size=96)  # replaces the old file
     save_episode(CFG, history, str(tmp_path / "b.PNG"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "b.PNG"]
-    assert iio.imread(tmp_path / "a.gif", index=None).shape[0] == 6
+    assert iio.imread(tmp_path / "a.gif", index=None).shape[0] == 4  # snapshots 0, 2, 4 and the last, 5
 
 
 @pytest.mark.parametrize("name", ["episode.mp4", "episode", "episode.png.txt"])

@@ -125,9 +125,18 @@ def cmd_render(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".png", ".gif"):
         raise UsageError(f"--out must end in .png or .gif, got {args.out!r}")
-    policy, cfg, *_ = _policy(args)
-    history = record_episode(policy, cfg, seed=EVAL_SEED if args.seed is None else args.seed)
-    save_episode(cfg, history, out)
+    policy, cfg, scenario, overrides, name = _policy(args)
+    seed = EVAL_SEED if args.seed is None else args.seed
+    history = record_episode(policy, cfg, seed=seed)
+    changed = "".join(f", {k}={v}" for k, v in overrides.items())
+    mode = ", sampled actions" if args.stochastic else ""
+    title = f"{name} on {scenario}{changed}: first held-out episode of seed {seed}{mode}"
+    if out.suffix.lower() == ".png":  # with the tracking summary the picture's own title gives
+        from .env.render import episode_distances
+
+        near, _ = episode_distances(cfg, history)
+        title += f"; a UAV has a target in sensing range in {100 * (near <= cfg.obs_range).mean():.0f}% of UAV-steps"
+    save_episode(cfg, history, out, title=title)
     print(f"wrote {out}")
     return 0
 

@@ -120,6 +120,14 @@ def episode_distances(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Tra
     return nearest_target, uu.min(axis=2)
 
 
+def target_trackers(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajectory) -> np.ndarray:
+    """(T, m) int: at each step, the UAV nearest each target among those within sensing range, or -1."""
+    traj = _as_trajectory(cfg, history)
+    d = np.linalg.norm(traj.uav_xy[:, :, None, :] - traj.target_xy[:, None, :, :], axis=-1)  # (T, n, m)
+    nearest = d.argmin(axis=1)
+    return np.where(d.min(axis=1) <= cfg.obs_range, nearest, -1)
+
+
 def tracked_targets(cfg: EnvConfig, uav_xy: np.ndarray, target_xy: np.ndarray) -> np.ndarray:
     """(m,) bool: which targets some UAV has within obs_range (the env's ``<=`` rule)."""
     d = np.linalg.norm(np.asarray(uav_xy)[:, None, :] - np.asarray(target_xy)[None, :, :], axis=-1)
@@ -160,17 +168,22 @@ def view_bounds(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajector
 class FrameRenderer:
     """One Agg figure with its artists, updated in place to draw frame after frame quickly."""
 
-    def __init__(self, cfg: EnvConfig, size: int = 480):
+    def __init__(self, cfg: EnvConfig, size: int = 480, title: str | None = None, legend: bool = False):
+        """``title`` (a line above the map) and ``legend`` (what the marks mean, and a scale bar) are
+        drawn once, in the static background: the GIFs have them, the PettingZoo frames do not."""
         if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 32:
             raise ValueError(f"size must be an integer >= 32 pixels, got {size!r}")
         self.cfg = cfg
         self.size = int(size)
+        self.legend = legend
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         self.fig = Figure(figsize=(_FRAME_INCHES, _FRAME_INCHES), dpi=self.size / _FRAME_INCHES,
                           facecolor="white")
         self.canvas = FigureCanvasAgg(self.fig)
-        ax = self.ax = self.fig.add_axes((0.1, 0.07, 0.87, 0.87))
+        ax = self.ax = self.fig.add_axes((0.1, 0.07, 0.87, 0.82 if title else 0.87))
+        if title:
+            self.fig.text(0.5, 0.985, title, ha="center", va="top", fontsize=8, wrap=True)
         ax.set_aspect("equal", adjustable="box")
         ax.tick_params(labelsize=6, length=2, pad=1.5)
         _map_axes(ax, cfg, linewidth=0.5)
@@ -214,11 +227,29 @@ class FrameRenderer:
             artist.set_animated(True)
         self._background: Any = None
         self._bounds: Bounds | None = None
+        self._scale_bar: Any = None
+        if legend:
+            ax.legend(handles=_frame_legend_handles(cfg), loc="lower left", fontsize=5.5, framealpha=0.85,
+                      handlelength=1.4, borderpad=0.4, labelspacing=0.3)
 
     def render(self, history: Sequence[Mapping[str, Any]] | Trajectory, view: View = "map") -> np.ndarray:
         """The last state of ``history`` with the trails that led to it."""
         traj = _as_trajectory(self.cfg, history)
         return self.draw(traj, len(traj) - 1, view_bounds(self.cfg, traj, view))
+
+    def _add_scale_bar(self, bounds: Bounds) -> None:
+        """A bar of a round length, about a fifth of the view's width, in the lower right corner."""
+        if self._scale_bar is not None:
+            self._scale_bar.remove()
+        from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+        length = nice_length((bounds[1] - bounds[0]) / 5)
+        label = f"{length / 1000:g} km" if length >= 1000 else f"{length:g} m"
+        self._scale_bar = AnchoredSizeBar(self.ax.transData, length, label, "lower right", pad=0.4, sep=2,
+                                          frameon=True, size_vertical=(bounds[3] - bounds[2]) / 150,
+                                          fontproperties={"size": 6})
+        self._scale_bar.patch.set_alpha(0.85)
+        self.ax.add_artist(self._scale_bar)
 
     def draw(self, traj: Trajectory, k: int, bounds: Bounds) -> np.ndarray:
         """Frame ``k`` of a trajectory (trails over steps 0..k) inside ``bounds``: (size, size, 3) uint8."""
@@ -227,6 +258,8 @@ class FrameRenderer:
             # Draw the static part (axes, ticks, grid, map) once per view and keep its pixels.
             self.ax.set_xlim(bounds[0], bounds[1])
             self.ax.set_ylim(bounds[2], bounds[3])
+            if self.legend:
+                self._add_scale_bar(bounds)
             self.canvas.draw()
             self._background = self.canvas.copy_from_bbox(self.fig.bbox)
             self._bounds = bounds
@@ -250,6 +283,22 @@ class FrameRenderer:
             self.ax.draw_artist(artist)
         rgb = np.asarray(self.canvas.buffer_rgba())[..., :3]
         return _fit(rgb, self.size)
+
+
+def nice_length(x: float) -> float:
+    """The largest of 1, 2 or 5 times a power of ten that is at most ``x`` (``x`` > 0)."""
+    power = 10.0 ** np.floor(np.log10(x))
+    return float(max(m * power for m in (1, 2, 5) if m * power <= x))
+
+
+def _frame_legend_handles(cfg: EnvConfig) -> list[Any]:
+    return [Line2D([], [], linestyle="none", marker=_heading_marker(0.0), markersize=7, markerfacecolor="grey",
+                   markeredgecolor="black", label="UAV (arrow: heading)"),
+            Circle((0, 0), 1, facecolor="grey", alpha=0.2, edgecolor="grey", label=f"senses {cfg.obs_range:g} m"),
+            Line2D([], [], linestyle="none", marker="*", markersize=7, markerfacecolor="white",
+                   markeredgecolor="black", label="target, not tracked"),
+            Line2D([], [], linestyle="none", marker="*", markersize=7, markerfacecolor=_TRACKED_COLOR,
+                   markeredgecolor=_HALO_COLOR, label="target tracked")]
 
 
 def _map_axes(ax: Any, cfg: EnvConfig, linewidth: float) -> None:
@@ -286,8 +335,8 @@ def render_frame(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajecto
     return _cached_renderer(cfg, size).render(history, view=view)
 
 
-def _shared_palette(frames: np.ndarray) -> tuple[np.ndarray, bytes]:
-    """Quantise (T, H, W, 3) frames to one 256-colour palette: (T, H, W) indices and the RGB palette.
+def _shared_palette(frames: np.ndarray, colors: int = 256) -> tuple[np.ndarray, bytes]:
+    """Quantise (T, H, W, 3) frames to one palette of ``colors``: (T, H, W) indices and the RGB palette.
 
     One palette for the whole animation (taken from a few evenly spread frames) is several times
     faster to encode than a palette per frame, and avoids colour flicker.
@@ -296,26 +345,35 @@ def _shared_palette(frames: np.ndarray) -> tuple[np.ndarray, bytes]:
 
     picks = np.unique(np.linspace(0, len(frames) - 1, min(len(frames), 8)).astype(int))
     mosaic = Image.fromarray(np.ascontiguousarray(frames[picks].reshape(-1, *frames.shape[2:])))
-    palette = mosaic.quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    palette = mosaic.quantize(colors=colors, method=Image.Quantize.MEDIANCUT)
     indices = np.stack([np.asarray(Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE))
                         for f in frames])
     rgb = palette.getpalette() or []
-    return indices, bytes(rgb[:768])
+    return indices, bytes(rgb[: 3 * colors])
 
 
 def write_gif(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajectory,
-              path: str | os.PathLike[str], fps: float = 10, size: int = 480, view: View = "auto") -> Path:
-    """A looping animated GIF with one frame per snapshot (the view is fixed for the whole episode)."""
+              path: str | os.PathLike[str], fps: float = 10, size: int = 480, view: View = "auto",
+              title: str | None = None, frame_step: int = 2, colors: int = 64, legend: bool = True) -> Path:
+    """A looping animated GIF of the episode (the view is fixed for the whole episode), with a title,
+    a legend and a scale bar. ``fps`` is in episode steps per second; every ``frame_step``-th snapshot
+    becomes a frame (the last always does), and the frames share one palette of ``colors``: the
+    defaults keep a 100-step episode at 480 px to a few hundred KB."""
     import imageio.v3 as iio
 
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
         raise ValueError(f"fps must be a number > 0, got {fps!r}")
+    if isinstance(frame_step, bool) or not isinstance(frame_step, int) or frame_step < 1:
+        raise ValueError(f"frame_step must be a positive integer, got {frame_step!r}")
+    if isinstance(colors, bool) or not isinstance(colors, int) or not 2 <= colors <= 256:
+        raise ValueError(f"colors must be an integer in [2, 256], got {colors!r}")
     traj = _as_trajectory(cfg, history)
     bounds = view_bounds(cfg, traj, view)
-    renderer = FrameRenderer(cfg, size)
-    frames = np.stack([renderer.draw(traj, k, bounds) for k in range(len(traj))])
-    indices, palette = _shared_palette(frames)
-    duration = 1000.0 / fps  # ms per frame, the pillow plugin's unit
+    renderer = FrameRenderer(cfg, size, title=title, legend=legend)
+    picks = sorted({*range(0, len(traj), frame_step), len(traj) - 1})
+    frames = np.stack([renderer.draw(traj, k, bounds) for k in picks])
+    indices, palette = _shared_palette(frames, colors)
+    duration = 1000.0 * frame_step / fps  # ms per frame, the pillow plugin's unit
 
     def write(tmp: str) -> None:
         iio.imwrite(tmp, indices, extension=".gif", plugin="pillow", is_batch=True, palette=palette,
@@ -357,7 +415,7 @@ def _episode_figure(cfg: EnvConfig, traj: Trajectory, title: str | None, view: V
         ax_t.plot(steps, nearest_target[:, i], color=uav_color(i), linewidth=1.4)
     ax_t.axhspan(0, cfg.obs_range, color="#2ca02c", alpha=0.08, linewidth=0)
     ax_t.axhline(cfg.obs_range, color="#2ca02c", linestyle="--", linewidth=1.3,
-                 label=f"sensing range $d_o$ = {cfg.obs_range:g} m (tracking below)")
+                 label=f"sensing range {cfg.obs_range:g} m (below: tracking)")
     ax_t.set_ylabel("to nearest target (m)")
     ax_t.set_title("UAV-target distance", fontsize=10, pad=4)
     _style_time_axis(ax_t, steps, nearest_target, cfg.obs_range)
@@ -369,9 +427,9 @@ def _episode_figure(cfg: EnvConfig, traj: Trajectory, title: str | None, view: V
             ax_u.plot(steps, nearest_uav[:, i], color=uav_color(i), linewidth=1.4)
         ax_u.axhspan(0, cfg.safe_distance, color=_TRACKED_COLOR, alpha=0.06, linewidth=0)
         ax_u.axhline(cfg.safe_distance, color=_TRACKED_COLOR, linestyle="--", linewidth=1.3,
-                     label=f"safe distance $d_s$ = {cfg.safe_distance:g} m")
+                     label=f"safe distance {cfg.safe_distance:g} m (below: penalised)")
         ax_u.axhline(cfg.comm_range, color="#1f77b4", linestyle=":", linewidth=1.6,
-                     label=f"comm range $d_c$ = {cfg.comm_range:g} m")
+                     label=f"communication range {cfg.comm_range:g} m")
         ax_u.set_ylabel("to nearest other UAV (m)")
         ax_u.set_title("UAV-UAV distance", fontsize=10, pad=4)
         _style_time_axis(ax_u, steps, nearest_uav, cfg.comm_range)
@@ -382,17 +440,17 @@ def _episode_figure(cfg: EnvConfig, traj: Trajectory, title: str | None, view: V
     if title is None:
         tracking = 100 * (nearest_target <= cfg.obs_range).mean()
         title = (f"{n} UAV{'s' * (n != 1)} vs {m} target{'s' * (m != 1)}, {int(steps[-1] - steps[0])} steps: "
-                 f"a UAV has a target within $d_o$ in {tracking:.0f}% of UAV-steps")
+                 f"a UAV has a target in sensing range in {tracking:.0f}% of UAV-steps")
     fig.suptitle(title, fontsize=12)
     return fig
 
 
-_LEGEND_EXTRA = 6  # legend entries besides the UAVs
+_LEGEND_EXTRA = 7  # legend entries besides the UAVs
 
 
 def _legend_columns(n_uavs: int) -> int:
     entries = n_uavs + _LEGEND_EXTRA
-    return entries if entries <= 10 else 8
+    return entries if entries <= 7 else min(-(-entries // 2), 8)  # one row, else two (or more) of <= 8
 
 
 def _style_time_axis(ax: Any, steps: np.ndarray, values: np.ndarray, line: float) -> None:
@@ -424,15 +482,26 @@ def _plot_trajectories(ax: Any, cfg: EnvConfig, traj: Trajectory, bounds: Bounds
                             linewidth=0.9, zorder=1))
         handles.append(line)
     tracked = tracked_targets(cfg, traj.uav_xy[-1], traj.target_xy[-1])
+    tracker = target_trackers(cfg, traj)
+    from matplotlib.collections import LineCollection
+
     for j in range(cfg.n_targets):
         xy = traj.target_xy[:, j]
-        ax.plot(xy[:, 0], xy[:, 1], "--", color=_TARGET_COLOR, linewidth=1.1, zorder=2)
+        # each step of a target's path in the colour of the UAV tracking it then (the nearest within
+        # sensing range), dashed black while no UAV has it
+        ax.plot(xy[:, 0], xy[:, 1], "--", color=_TARGET_COLOR, linewidth=1.0, zorder=2)
+        seg = np.stack([xy[:-1], xy[1:]], axis=1)
+        held = tracker[1:, j] >= 0
+        if held.any():
+            ax.add_collection(LineCollection(seg[held], colors=[uav_color(int(i)) for i in tracker[1:, j][held]],
+                                             linewidths=4.0, alpha=0.45, zorder=2.5, capstyle="round"))
         ax.plot(xy[0, 0], xy[0, 1], "s", markerfacecolor="white", markeredgecolor=_TARGET_COLOR,
                 markersize=5, zorder=4)
         ax.plot(xy[-1, 0], xy[-1, 1], "*", markersize=14, markeredgecolor="black", markeredgewidth=0.6,
                 markerfacecolor=_TRACKED_COLOR if tracked[j] else "white", zorder=4)
     handles += [
-        Line2D([], [], color=_TARGET_COLOR, linestyle="--", linewidth=1.1, label="targets"),
+        Line2D([], [], color=_TARGET_COLOR, linestyle="--", linewidth=1.1, label="target path (no UAV near)"),
+        Line2D([], [], color="grey", linewidth=4.0, alpha=0.45, label="target path, tracked (UAV's colour)"),
         Line2D([], [], color="grey", linestyle="none", marker="o", markeredgecolor="black",
                label="UAV start"),
         Line2D([], [], color="grey", linestyle="none", marker=_heading_marker(0.0), markersize=11,
@@ -460,5 +529,5 @@ def save_episode(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajecto
     raise ValueError(f"episode output path {str(path)!r} must end in .png or .gif")
 
 
-__all__ = ["FrameRenderer", "Trajectory", "episode_distances", "plot_episode", "render_frame",
-           "save_episode", "tracked_targets", "uav_color", "view_bounds", "write_gif"]
+__all__ = ["FrameRenderer", "Trajectory", "episode_distances", "nice_length", "plot_episode", "render_frame",
+           "save_episode", "target_trackers", "tracked_targets", "uav_color", "view_bounds", "write_gif"]

@@ -63,7 +63,7 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ SER relabelled, target memory": ("fmasac", 1_005_000, MEMORY),
     "+ individual credit": ("fmasac", 1_005_000, INDIVIDUAL),
     "+ individual credit, target memory": ("fmasac", 1_005_000, {**INDIVIDUAL, "target_memory": True}),
-    "+ individual credit, target memory, sets": ("fmasac", 1_005_000,
+    "+ individual credit, target memory, sets": ("fmasac", 300_000,  # seed 0 started for 1M, stopped at 300k
                                                  {**INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "+ SER relabelled, td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
@@ -88,7 +88,8 @@ TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, indi
                ("+ individual credit", (2, 3, 4)), ("+ individual credit, target memory", (0, 1)),
                ("mappo defaults + target memory", (3, 4)), ("+ individual credit, target memory, sets", (0,)),
                ("mappo defaults + target memory, sets", (0, 1, 2)),
-               ("+ individual credit, target memory", (2, 3, 4)),
+               ("+ individual credit, target memory", (2,)), ("+ individual credit, target memory, sets", (1, 2)),
+               ("+ individual credit, target memory", (3, 4)),
                ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
                ("+ SER relabelled, target memory", (1, 2, 3, 4)),
                ("mappo + body, 64/rollout, target memory", (1, 2, 3, 4)),

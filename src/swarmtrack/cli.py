@@ -331,7 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", required=True, choices=tuple(PROFILES),
                    help="; ".join(f"{k}: {v.about}" for k, v in PROFILES.items()))
     p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local: a process pool here (default); ray: Ray core tasks (pip install 'swarmtrack[ray]')")
+                   help="local: a process pool here (default); ray: Ray core tasks "
+                        "(from a clone: pip install torch==2.13.0 -e '.[ray]')")
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local instance)")
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: the CPU count)")
     p.add_argument("--out", default=None, help="grid folder (default runs/reproduce-PROFILE)")

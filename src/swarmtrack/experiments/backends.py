@@ -55,7 +55,7 @@ def run_ray(entries: list[GridEntry], profile: Profile, out: str, workers: int, 
     try:
         import ray
     except ImportError:
-        raise ValueError("the ray backend needs Ray: pip install 'swarmtrack[ray]'") from None
+        raise ValueError("the ray backend needs Ray: from a clone, pip install torch==2.13.0 -e '.[ray]'") from None
     started_here = not ray.is_initialized()
     if started_here:
         # A local instance gets `workers` CPUs; with --address the cluster decides.

@@ -151,6 +151,9 @@ def test_kill_9_at_any_moment_leaves_a_loadable_checkpoint(tmp_path):
     steps = [int(r["env_steps"]) for r in read_metrics(out)]
     assert steps == sorted(set(steps)) and steps[-1] == 2400
     assert load_state(latest_checkpoint(out))["env_steps"] == 2400
+    # TensorBoard, read back with its own reader, has the same points: none dropped, none twice
+    events = tb_steps(out)
+    assert events["eval/success_rate"] == steps and events["train/mean_return"] == steps
     assert not list((out / "checkpoints").glob(".*.tmp"))
 
 

@@ -2,7 +2,7 @@
 
     python scripts/learning_ablation.py train [--jobs 2] [--only NAME ...]   # runs (resumable), niced
     python scripts/learning_ablation.py table                               # results/learning_ablation.{md,csv}
-    python scripts/learning_ablation.py export                              # median seeds -> pretrained/
+    python scripts/learning_ablation.py export                              # median seeds -> pretrained/, renders
 
 Each variant is a learner and its ``--set`` settings; the FMASAC rows add one change at a time to the
 paper's settings. Every run keeps a weights-only checkpoint every 100k steps, and the table evaluates
@@ -384,6 +384,9 @@ EXPORTS = {"+ individual credit, target memory": "fmasac_3v3_defaults",
            "mappo defaults + target memory": "mappo_3v3_defaults"}
 
 
+PICTURES = {"fmasac_3v3_defaults": "fmasac_3v3_defaults"}  # exported policy -> results/<name>.png and .gif
+
+
 def export(dest: Path) -> None:
     """The median seed of each EXPORTS row, at its last milestone, as a pretrained folder, checked on new
     episodes; pretrained/README.md and checks.json list it beside the grid's."""
@@ -414,6 +417,11 @@ def export(dest: Path) -> None:
         checks.append({**check_policy(out), "seeds_in_row": len(ranked), "env_steps": checkpoint_steps(ckpt),
                        "state": "finished", "row": "results/learning_ablation.md"})
         print(f"exported {name} seed {seed} -> {out}")
+        if target in PICTURES:  # the README's picture and animation of this policy
+            from swarmtrack.cli import main as cli
+
+            for suffix in (".png", ".gif"):
+                cli(["render", str(out), "--out", str(ROOT / "results" / f"{PICTURES[target]}{suffix}")])
     write_index(dest, checks)
 
 

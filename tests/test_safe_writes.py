@@ -62,3 +62,35 @@ def test_a_checkpoint_pointer_cannot_leave_the_run(run, tmp_path):
     for pointer in ("../../other/checkpoints/step_000000999", str(other), "garbled\x00"):
         (run / "checkpoints" / "latest").write_text(pointer)
         assert latest_checkpoint(run) == own  # the newest complete checkpoint of this run
+
+
+@pytest.mark.parametrize("setting", ["num_envs=100000000000", "episode_limit=10000000000", "hidden_dim=1000000000",
+                                     "n_uavs=1000000", "buffer_size=100000000"])
+def test_settings_that_cannot_fit_are_refused_before_anything_is_written(tmp_path, capsys, setting):
+    out = tmp_path / "big"
+    assert main(["train", "--algo", "fmasac", "--steps", "800", "--out", str(out), "--set", setting]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GiB" in err and "this machine has" in err
+    assert not out.exists()
+
+
+def test_a_failed_start_leaves_no_run_to_block_its_retry(tmp_path, capsys, monkeypatch):
+    from swarmtrack.train import loop
+
+    out = tmp_path / "retry"
+    real_init = loop.Run.__init__
+
+    def fail(self, *args, **kwargs):
+        raise MemoryError("simulated")
+
+    monkeypatch.setattr(loop.Run, "__init__", fail)
+    assert main(["train", "--algo", "fmasac", "--steps", "800", "--out", str(out), "--no-progress"]) == 2
+    assert "cannot start a run" in capsys.readouterr().err and not (out / "config.yaml").exists()
+    monkeypatch.setattr(loop.Run, "__init__", real_init)
+    assert main(["train", "--algo", "fmasac", "--steps", "800", "--out", str(out), "--no-progress",
+                 "--set", "hidden_dim=8"]) == 0
+
+
+def test_seeds_beyond_64_bits_are_refused(capsys):
+    assert main(["train", "--algo", "fmasac", "--seed", str(2**64), "--steps", "800", "--out", "/nonexistent/x"]) == 2
+    assert "seed must be an integer in [0, 2**63)" in capsys.readouterr().err

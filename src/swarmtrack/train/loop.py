@@ -24,6 +24,7 @@ from ..algos import algo_entry
 from ..algos.base import EnvSpec
 from ..env.config import EnvConfig, make_config, ser_weight
 from ..env.core import VectorTrackingEnv
+from ..env.observations import ObsLayout
 from ..eval.evaluate import run_episodes
 from ..io import atomic_write_bytes, check_writable, open_append, provenance
 from .buffer import EpisodeBuffer
@@ -146,10 +147,12 @@ class RunSpec:
         if total_steps is not None:
             train_values["total_steps"] = total_steps
         train_cfg = build(TrainConfig, train_values)
-        make_config(scenario, **over.env)  # validate now, before anything is written
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        return cls(algo, scenario, seed, over.env, algo_cfg, train_cfg)
+        env = make_config(scenario, **over.env)  # validate now, before anything is written
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+        spec = cls(algo, scenario, seed, over.env, algo_cfg, train_cfg)
+        check_memory(spec, env)
+        return spec
 
     @classmethod
     def load(cls, run_dir: Path) -> RunSpec:
@@ -182,6 +185,39 @@ def make_learner(spec: RunSpec, env: EnvConfig | None = None):
     learner = entry.learner(env_spec(spec.env_config if env is None else env), spec.algo_config, seed=spec.seed)
     learner.name = spec.algo
     return learner
+
+
+MAX_THREADS = 256
+
+
+def memory_needed(spec: RunSpec, env: EnvConfig) -> dict[str, int]:
+    """Bytes the run's largest arrays take (float32): the replay buffer (off-policy), one rollout of
+    fresh episodes with its network inputs, and the networks with their optimiser and target copies."""
+    layout = ObsLayout.of(env)
+    n, T, B, H = env.n_uavs, env.episode_limit, spec.train.num_envs, spec.algo_config.hidden_dim
+    per_episode = 4 * (T + 1) * (n * layout.obs_dim + layout.state_dim + 3 * n + 2)
+    inputs = layout.obs_dim + 7 * env.n_targets + env.n_actions + n  # featurised width, memory included
+    out = {"rollout": B * per_episode + 4 * B * (T + 1) * n * (inputs + 4 * H),
+           "networks": 16 * 8 * (3 * (2 * H * H) + H * (inputs + env.n_actions + layout.state_dim))}
+    if algo_entry(spec.algo).learner.off_policy:
+        out["replay buffer"] = spec.train.buffer_size * per_episode
+    return out
+
+
+def check_memory(spec: RunSpec, env: EnvConfig) -> None:
+    """Refuse, before anything is allocated or written, settings that would not fit this machine."""
+    if spec.train.threads > MAX_THREADS:
+        raise ValueError(f"threads must be at most {MAX_THREADS}, got {spec.train.threads}")
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not POSIX: no guard
+        return
+    need = memory_needed(spec, env)
+    if sum(need.values()) > 0.8 * total:
+        parts = ", ".join(f"{k} {v / 2**30:,.1f} GiB" for k, v in need.items())
+        raise ValueError(f"these settings need about {sum(need.values()) / 2**30:,.1f} GiB ({parts}); this machine "
+                         f"has {total / 2**30:,.1f} GiB. Lower buffer_size, num_envs, episode_limit, hidden_dim "
+                         "or the swarm's size")
 
 
 def same_sizes(a: EnvConfig, b: EnvConfig) -> bool:
@@ -242,8 +278,12 @@ class Run:
         lock = lock_run_dir(run_dir)
         if (run_dir / "config.yaml").exists():  # another process created it between the check and the lock
             raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+        try:  # build everything before config.yaml is written: a failed start leaves no run to block a retry
+            run = cls(run_dir, spec)
+        except (MemoryError, RuntimeError, OverflowError) as exc:
+            lock.close()
+            raise ValueError(f"cannot start a run with these settings: {str(exc).splitlines()[0]}") from None
         atomic_write_bytes(run_dir / "config.yaml", spec.to_yaml().encode())
-        run = cls(run_dir, spec)
         run.lock, run.logger = lock, RunLogger(run_dir)
         return run
 

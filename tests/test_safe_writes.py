@@ -94,3 +94,32 @@ def test_a_failed_start_leaves_no_run_to_block_its_retry(tmp_path, capsys, monke
 def test_seeds_beyond_64_bits_are_refused(capsys):
     assert main(["train", "--algo", "fmasac", "--seed", str(2**64), "--steps", "800", "--out", "/nonexistent/x"]) == 2
     assert "seed must be an integer in [0, 2**63)" in capsys.readouterr().err
+
+
+def test_a_runs_own_evaluation_is_kept_unless_told(run, capsys):
+    assert main(["evaluate", str(run), "--episodes", "4"]) == 0
+    first = (run / "eval.json").read_text()
+    assert main(["evaluate", str(run), "--episodes", "2"]) == 2
+    assert "holds another evaluation (4 episodes" in capsys.readouterr().err
+    assert (run / "eval.json").read_text() == first
+    assert main(["evaluate", str(run), "--episodes", "4"]) == 0  # the same evaluation again: replaced
+
+
+def test_stale_files_and_a_headerless_metrics_file_are_refused(tmp_path, run, capsys):
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / "metrics.csv").write_text("800,8\n")
+    assert main(["train", "--algo", "fmasac", "--steps", "800", "--out", str(fresh)]) == 2
+    assert "of some other run" in capsys.readouterr().err
+    rows = (run / "metrics.csv").read_text().splitlines()[1:]
+    (run / "metrics.csv").write_text("\n".join(rows) + "\n")
+    assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress"]) == 2
+    assert "does not start with the metrics header" in capsys.readouterr().err
+
+
+def test_resuming_without_the_replay_buffer_says_so(run, capsys):
+    buffer = latest_checkpoint(run) / "buffer.npz"
+    assert buffer.exists()
+    buffer.unlink()
+    assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress"]) == 0
+    assert "continues with an empty replay buffer" in capsys.readouterr().err

@@ -104,6 +104,17 @@ def cmd_evaluate(args) -> int:
     result["provenance"] = provenance()
     default = Path(args.run_dir) / "eval.json" if args.run_dir else Path("eval.json")
     out = Path(args.out) if args.out else default
+    if not args.out and args.run_dir and default.exists():  # keep a run's own evaluation unless told
+        import json
+
+        try:
+            old = json.loads(default.read_text())
+        except (OSError, ValueError):
+            old = {}
+        same = ("episodes", "seed", "deterministic", "scenario", "overrides")
+        if any(old.get(k) != result.get(k) for k in same):
+            raise UsageError(f"{default} holds another evaluation ({old.get('episodes')} episodes, seed "
+                             f"{old.get('seed')}); give --out to write this one elsewhere")
     atomic_write_json(out, result)
     print(f"{name} on {scenario} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "

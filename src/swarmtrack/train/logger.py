@@ -62,7 +62,15 @@ class RunLogger:
         rows = []
         if self.path.exists():
             with open(self.path, newline="") as f:
-                rows = [r for r in csv.DictReader(f) if r.get("env_steps") and int(r["env_steps"]) <= env_steps]
+                reader = csv.DictReader(f)
+                if reader.fieldnames is not None and tuple(reader.fieldnames) != COLUMNS:
+                    raise ValueError(f"{self.path} does not start with the metrics header ({COLUMNS[0]},...); "
+                                     "move it aside to resume")
+                try:
+                    rows = [r for r in reader if r.get("env_steps") and int(r["env_steps"]) <= env_steps]
+                except ValueError:
+                    raise ValueError(f"{self.path} has a row whose env_steps is not a number; move it aside "
+                                     "to resume") from None
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore")
         writer.writeheader()

@@ -274,6 +274,9 @@ class Run:
         run_dir = Path(run_dir)
         if (run_dir / "config.yaml").exists() or (run_dir / "checkpoints").exists():
             raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+        stale = [name for name in ("metrics.csv", "resumes.jsonl", "tb") if (run_dir / name).exists()]
+        if stale:
+            raise ValueError(f"{run_dir} holds {', '.join(stale)} of some other run; give an empty or new folder")
         run_dir.mkdir(parents=True, exist_ok=True)
         lock = lock_run_dir(run_dir)
         if (run_dir / "config.yaml").exists():  # another process created it between the check and the lock
@@ -364,6 +367,12 @@ class Run:
         self.env.episode_index[:] = s["env_episode_index"].numpy()
         if s["buffer_saved"] and (ckpt / BUFFER_FILE).exists():
             self.buffer.load(ckpt / BUFFER_FILE)
+        elif self.learner.off_policy and self.env_steps < self.spec.train.total_steps:
+            import sys
+
+            why = "was saved without it (save_buffer=false)" if not s["buffer_saved"] else f"has lost {BUFFER_FILE}"
+            print(f"warning: {ckpt} {why}: training continues with an empty replay buffer, so not exactly as an "
+                  "uninterrupted run would", file=sys.stderr)
 
     def checkpoint(self) -> Path:
         tc = self.spec.train

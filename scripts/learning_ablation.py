@@ -63,7 +63,7 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "+ SER relabelled, target memory": ("fmasac", 1_005_000, MEMORY),
     "+ individual credit": ("fmasac", 1_005_000, INDIVIDUAL),
     "+ individual credit, target memory": ("fmasac", 1_005_000, {**INDIVIDUAL, "target_memory": True}),
-    "+ individual credit, target memory, sets": ("fmasac", 300_000,  # seed 0 started for 1M, stopped at 300k
+    "+ individual credit, target memory, sets": ("fmasac", 1_005_000,
                                                  {**INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
     "+ target copy every 50 episodes": ("fmasac", 300_000, {**UPDATES, "target_update_interval": 50}),
     "+ SER relabelled, td_lambda 0.9": ("fmasac", 300_000, {**RELABEL, "td_lambda": 0.9}),
@@ -87,9 +87,9 @@ TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, indi
                ("mappo defaults + target memory", (0, 1, 2)), ("mappo defaults + entropy 0.003", (0,)),
                ("+ individual credit", (2, 3, 4)), ("+ individual credit, target memory", (0, 1)),
                ("mappo defaults + target memory", (3, 4)), ("+ individual credit, target memory, sets", (0,)),
-               ("mappo defaults + target memory, sets", (0, 1, 2)),
-               ("+ individual credit, target memory", (2,)), ("+ individual credit, target memory, sets", (1, 2)),
-               ("+ individual credit, target memory", (3, 4)),
+               ("mappo defaults + target memory, sets", (0,)), ("+ individual credit, target memory, sets", (1,)),
+               ("mappo defaults + target memory, sets", (1, 2)), ("+ individual credit, target memory, sets", (2,)),
+               ("+ individual credit, target memory", (2, 3, 4)),
                ("+ SER relabelled, target memory", (0,)), ("mappo + body, 64/rollout, target memory", (0,)),
                ("+ SER relabelled, target memory", (1, 2, 3, 4)),
                ("mappo + body, 64/rollout, target memory", (1, 2, 3, 4)),
@@ -123,8 +123,13 @@ def run_dir(name: str, seed: int) -> Path:
     return RUNS / f"{FOLDERS.get(name, slug(name))}_seed{seed}"
 
 
+# rows whose runs keep a checkpoint every 50k steps (steep early learning; the main job's budget is read off them)
+FINE_CHECKPOINTS = {"+ individual credit, target memory, sets": {"checkpoint_interval": 50_000, "keep_checkpoints": 25}}
+
+
 def train_command(name: str, seed: int) -> list[str]:
     algo, steps, settings = VARIANTS[name]
+    settings = {**settings, **FINE_CHECKPOINTS.get(name, {})}
     exe = str(Path(sys.executable).with_name("swarmtrack"))
     folder = run_dir(name, seed)
     if (folder / "config.yaml").exists():
@@ -276,7 +281,7 @@ def table() -> None:
                 ckpt = checkpoint_at(folder, m)
                 if ckpt is not None:
                     r = heldout(folder, ckpt)
-                    cells[m].append(r)
+                    cells[m].append({**r, "seed": seed})
                     csv_rows.append({"variant": name, "algo": algo, "seed": seed, "milestone": m,
                                      "checkpoint": ckpt.name, **r})
         if not seeds:
@@ -333,6 +338,7 @@ def table() -> None:
 
 
 README = ROOT / "README.md"
+MAIN_JOB_STEPS = 300_000  # the README's main job: FMASAC at today's defaults, seed 0, this many steps
 RESULTS_START, RESULTS_END = "<!-- results:start -->", "<!-- results:end -->"
 PAPER_SUCCESS_3V3 = "1.00"  # the paper's Table 5, FMASAC on 3v3
 
@@ -341,6 +347,7 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
     """The README's results table (between its markers) from the same held-out evaluations as the table:
     the default rows at both milestones, the main job (FMASAC seed 0 at 300k), the references."""
     from swarmtrack.experiments.stats import bootstrap_ci
+    from swarmtrack.train.checkpoint import checkpoint_steps
 
     fm, mappo = DEFAULT_ROWS
     def row(label, rs, note=""):
@@ -351,11 +358,17 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
         seeds = f" ({' '.join(f'{v:.3f}' for v in succ)}; 95% interval {ci[0]:.3f}-{ci[1]:.3f})" if ci else ""
         return (f"| {label}{note} | {np.mean(succ):.3f}{seeds} | {np.mean([r['tracked_targets'] for r in rs]):.2f} | "
                 f"{np.mean([r['return'] for r in rs]):.0f} |")
-    main_job = [r for r, s in zip(summary[fm][300_000], SEEDS, strict=False) if s == 0][:1]
-    rows = [row("the main job (FMASAC, 300k steps, seed 0)", main_job),
-            row("FMASAC, 300k steps, seeds 0-4", summary[fm][300_000]),
-            row("FMASAC, full budget (1,005,000 steps), seeds 0-4", summary[fm][1_005_000]),
-            row("MAPPO, full budget, seeds 0-4", summary[mappo][1_005_000])]
+    def seeds(rs):
+        return f"seed{'s' * (len(rs) > 1)} {' '.join(str(r['seed']) for r in rs)}"
+
+    folder = run_dir(fm, 0)
+    ckpt = checkpoint_at(folder, MAIN_JOB_STEPS)
+    exact = ckpt is not None and checkpoint_steps(ckpt) - MAIN_JOB_STEPS < 1000  # that checkpoint, not a later one
+    main_job = [{**heldout(folder, ckpt), "seed": 0}] if exact else []
+    rows = [row(f"the main job (FMASAC, {MAIN_JOB_STEPS // 1000}k steps, seed 0)", main_job),
+            row(f"FMASAC, 300k steps, {seeds(summary[fm][300_000])}", summary[fm][300_000]),
+            row(f"FMASAC, full budget (1,005,000 steps), {seeds(summary[fm][1_005_000])}", summary[fm][1_005_000]),
+            row(f"MAPPO, full budget, {seeds(summary[mappo][1_005_000])}", summary[mappo][1_005_000])]
     rows += [f"| {label} | {references[name]['success']:.3f} | {references[name]['tracked_targets']:.2f} | "
              f"{references[name]['return']:.0f} |" for name, label in (("greedy", "greedy heuristic (no memory)"),
                                                                      ("tracker", "tracker heuristic (memory)"),

@@ -5,8 +5,8 @@
 Each policy is evaluated unchanged (trained without failures) on the same 100 held-out episodes (seed
 12345) with the environment's robustness options: ``failure_step`` (one UAV, the last, stops at that
 step and no longer senses, tracks or talks) and ``message_loss`` (each neighbour message lost with
-that probability at every step). Learned policies: the latest checkpoint of each seed of the rows
-below of ``scripts/learning_ablation.py``. Writes ``results/robustness.md`` and ``results/robustness.png``.
+that probability at every step). Learned policies: the final checkpoint of each finished seed of the
+rows below of ``scripts/learning_ablation.py``. Writes ``results/robustness.md`` and ``results/robustness.png``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from transfer import ABLATION, RESULTS, evaluate
+from transfer import RESULTS, evaluate, finished_runs
 
 FAILURE_STEPS = (0, 25, 50, 75, -1)  # -1: no failure
 MESSAGE_LOSS = (0.0, 0.25, 0.5, 0.75, 1.0)
@@ -33,10 +33,8 @@ def policies():
 
     out = {}
     for label, prefix in LEARNED.items():
-        for folder in sorted(p for p in ABLATION.glob(f"{prefix}_seed*") if p.is_dir()):
+        for folder in finished_runs(prefix):
             ckpt = latest_checkpoint(folder)
-            if ckpt is None:
-                continue
             out.setdefault(label, []).append((f"{folder.name}@{ckpt.name}", lambda cfg, f=folder, c=ckpt:
                                               load_trained_policy(f, deterministic=True, checkpoint=c, env=cfg)[1]))
     for ref in REFERENCES:

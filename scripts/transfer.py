@@ -3,8 +3,8 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
 
     python scripts/transfer.py          # evaluates what is missing (cached), writes the table and figure
 
-Reads the run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets`` (their
-latest checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
+Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
+(their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
 policy's most likely action), and writes ``results/transfer.md`` and ``results/transfer.png``. Results are
 cached in ``runs/transfer/`` by run, checkpoint and scenario; nothing in the outputs is typed by hand.
 """
@@ -34,14 +34,24 @@ SET_ROWS = {"individual-credit-target-memory-sets": "FMASAC (sets, memory), trai
             "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3"}
 
 
-def learned_runs() -> dict[str, list[Path]]:
-    """label -> the finished-or-not run folders of each set-encoder row that have a checkpoint."""
-    from swarmtrack.train.checkpoint import latest_checkpoint
+def finished_runs(prefix: str) -> list[Path]:
+    """The run folders of an ablation row whose training has finished (latest checkpoint at the end)."""
+    from swarmtrack.train import RunSpec
+    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
 
+    out = []
+    for folder in sorted(p for p in ABLATION.glob(f"{prefix}_seed*") if p.is_dir()):
+        ckpt = latest_checkpoint(folder)
+        if ckpt is not None and checkpoint_steps(ckpt) >= RunSpec.load(folder).train.total_steps:
+            out.append(folder)
+    return out
+
+
+def learned_runs() -> dict[str, list[Path]]:
+    """label -> the finished run folders of each set-encoder row."""
     out: dict[str, list[Path]] = {}
     for prefix, label in SET_ROWS.items():
-        folders = sorted(p for p in ABLATION.glob(f"{prefix}_seed*") if p.is_dir() and latest_checkpoint(p))
-        if folders:
+        if folders := finished_runs(prefix):
             out[label] = folders
     return out
 

@@ -59,12 +59,11 @@ class EnvSpec:
         return RecurrentAgentNet(self.input_dim, n_out, cfg.hidden_dim, cfg.per_step_gru, make() if make else None)
 
     def make_encoder(self, cfg: Any) -> Any:
-        """None for the flat Linear encoder (``encoder="slots"``), else a factory of entity-set encoders
-        (nn/sets.py) for this layout."""
-        if cfg.encoder == "slots":
+        """None for the flat Linear encoder (``encoder="slots"``, and any observation of another
+        environment, whose layout is opaque), else a factory of entity-set encoders (nn/sets.py) for
+        this layout."""
+        if cfg.encoder == "slots" or self.n_targets is None:
             return None
-        if self.n_targets is None:
-            raise ValueError('encoder="sets" needs the tracking observation\'s layout (this one is opaque)')
         layout = InputLayout(self.n_agents, self.n_targets, self.n_actions, cfg.target_memory)
         return lambda: EntitySetEncoder(layout, cfg.hidden_dim)
 

@@ -123,3 +123,32 @@ def test_resuming_without_the_replay_buffer_says_so(run, capsys):
     buffer.unlink()
     assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress"]) == 0
     assert "continues with an empty replay buffer" in capsys.readouterr().err
+
+
+def test_corrupted_run_folders_are_one_line_and_exit_2(run, capsys):
+    import torch
+    import yaml
+
+    ckpt = latest_checkpoint(run)
+    config = (run / "config.yaml").read_text()
+    record = yaml.safe_load(config)
+    record["algo_config"]["hidden_dim"] = 16  # edited by hand: the weights no longer fit
+    (run / "config.yaml").write_text(yaml.safe_dump(record))
+    for argv in (["evaluate", str(run), "--episodes", "2", "--out", str(run / "x.json")],
+                 ["train", "--resume", str(run), "--steps", "60", "--no-progress"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "does not fit" in err, err
+    (run / "config.yaml").write_text(config)
+    buffer = ckpt / "buffer.npz"
+    buffer.write_bytes(buffer.read_bytes()[:100])  # truncated
+    assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress"]) == 2
+    assert "cannot load the replay buffer" in capsys.readouterr().err
+    state = torch.load(ckpt / "state.pt", weights_only=True)
+    next(iter(state["learner"]["actor"].values())).fill_(float("nan"))
+    torch.save(state, ckpt / "state.pt")
+    assert main(["evaluate", str(run), "--episodes", "2", "--out", str(run / "y.json")]) == 2
+    assert "non-finite weights in actor" in capsys.readouterr().err
+    torch.save([1, 2], ckpt / "state.pt")
+    assert main(["evaluate", str(run), "--episodes", "2", "--out", str(run / "z.json")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1

@@ -14,7 +14,7 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
     entity-set actor (``encoder="sets"``) can: its weights do not depend on n or m, and are loaded into an
     actor built for ``env``; any other run raises ValueError saying why."""
     from .checkpoint import latest_checkpoint, load_state
-    from .loop import check_portable, same_sizes
+    from .loop import check_portable, load_learner_state, same_sizes
 
     spec = RunSpec.load(run_dir)
     if env is not None:
@@ -22,10 +22,13 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
     ckpt = latest_checkpoint(run_dir) if checkpoint is None else checkpoint
     if ckpt is None:
         raise ValueError(f"{run_dir} has no checkpoint yet")
-    state = load_state(ckpt)["learner"]
+    state = load_state(ckpt)
     learner = make_learner(spec, env)
-    if env is None or same_sizes(spec.env_config, env):
-        learner.load_state_dict(state)
-    else:  # another swarm size: the actor alone (the critics' centralised inputs are sized by n and m)
-        learner.actor.load_state_dict(state["actor"])
+    # another swarm size: the actor alone (the critics' centralised inputs are sized by n and m)
+    actor_only = env is not None and not same_sizes(spec.env_config, env)
+    try:
+        load_learner_state(learner, state, ckpt, actor_only=actor_only)
+    except (KeyError, TypeError, RuntimeError, AttributeError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{ckpt} does not fit {run_dir}/config.yaml (edited, or another run's?): {message}") from None
     return spec, learner.policy(deterministic=deterministic, seed=seed)

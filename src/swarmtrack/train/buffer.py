@@ -67,6 +67,15 @@ class EpisodeBuffer:
             np.savez(f, size=self.size, next=self.next, **{k: v[: self.size] for k, v in self.data.items()})
 
     def load(self, path: Path) -> None:
+        """Load a saved buffer; a truncated, foreign or incomplete file raises ValueError naming it."""
+        import zipfile
+
+        try:
+            self._load(path)
+        except (OSError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValueError(f"cannot load the replay buffer {path}: {type(exc).__name__}: {exc}") from None
+
+    def _load(self, path: Path) -> None:
         with np.load(path, allow_pickle=False) as z:
             size = int(z["size"])
             if size > self.capacity:

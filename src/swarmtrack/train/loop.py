@@ -220,6 +220,18 @@ def check_memory(spec: RunSpec, env: EnvConfig) -> None:
                          "or the swarm's size")
 
 
+def load_learner_state(learner: Any, state: dict[str, Any], ckpt: Path, actor_only: bool = False) -> None:
+    """Load a checkpoint's learner state, refusing non-finite weights (a corrupted or diverged file)."""
+    learner_state = state["learner"]
+    if actor_only:
+        learner.actor.load_state_dict(learner_state["actor"])
+    else:
+        learner.load_state_dict(learner_state)
+    for name, net in learner.networks.items():
+        if any(not torch.isfinite(p).all() for p in net.state_dict().values() if torch.is_tensor(p)):
+            raise ValueError(f"{ckpt} has non-finite weights in {name} (corrupted, or training diverged)")
+
+
 def same_sizes(a: EnvConfig, b: EnvConfig) -> bool:
     return (a.n_uavs, a.n_targets, a.n_actions) == (b.n_uavs, b.n_targets, b.n_actions)
 
@@ -356,7 +368,15 @@ class Run:
 
     def load(self, ckpt: Path) -> None:
         s = load_state(ckpt)
-        self.learner.load_state_dict(s["learner"])
+        try:
+            self._restore(ckpt, s)
+        except (KeyError, TypeError, RuntimeError, AttributeError, IndexError) as exc:
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ValueError(f"{ckpt} does not fit this run's config.yaml (edited, or another run's?): "
+                             f"{message}") from None
+
+    def _restore(self, ckpt: Path, s: dict[str, Any]) -> None:
+        load_learner_state(self.learner, s, ckpt)
         self.env_steps, self.episodes = int(s["env_steps"]), int(s["episodes"])
         self.update_credit, self.wall_time = float(s["update_credit"]), float(s["wall_time"])
         self.window = [tuple(w) for w in s["window"]]

@@ -116,7 +116,7 @@ FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
            "+ SER relabelled, td_lambda 0.9": "defaults--td-lambda-0-9",
            "+ SER relabelled, reward scale 0.1": "defaults--reward-scale-0-1"}
 # today's defaults (check_defaults makes sure they are)
-DEFAULT_ROWS = ("+ individual credit, target memory", "mappo defaults + target memory")
+DEFAULT_ROWS = ("+ individual credit, target memory, sets", "mappo defaults + target memory, sets")
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -393,8 +393,8 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
 
 
 # rows whose median seed (by success at the last milestone) goes to pretrained/, under these names
-EXPORTS = {"+ individual credit, target memory": "fmasac_3v3_defaults",
-           "mappo defaults + target memory": "mappo_3v3_defaults"}
+EXPORTS = {"+ individual credit, target memory, sets": "fmasac_3v3_defaults",
+           "mappo defaults + target memory, sets": "mappo_3v3_defaults"}
 
 
 PICTURES = {"fmasac_3v3_defaults": "fmasac_3v3_defaults"}  # exported policy -> results/<name>.png and .gif

@@ -238,9 +238,11 @@ def test_the_paper_settings_are_one_flag_away():
     assert RunSpec.from_settings("mappo-paper", "3v3", 0, {}).train.num_envs == 16
     for algo in ("masac", "maddpg", "mappo"):
         paper_inputs = RunSpec.from_settings(f"{algo}-paper", "3v3", 0, {}).algo_config
-        assert (paper_inputs.obs_frame, paper_inputs.target_memory, paper_inputs.credit) == ("world", False, "team")
+        assert (paper_inputs.obs_frame, paper_inputs.target_memory, paper_inputs.credit, paper_inputs.encoder) == (
+            "world", False, "team", "slots")
         our_inputs = RunSpec.from_settings(algo, "3v3", 0, {}).algo_config
-        assert (our_inputs.obs_frame, our_inputs.target_memory, our_inputs.credit) == ("body", True, "individual")
+        assert (our_inputs.obs_frame, our_inputs.target_memory, our_inputs.credit, our_inputs.encoder) == (
+            "body", True, "individual", "sets")
     # the ablations change one setting of the learner they ablate
     assert not RunSpec.from_settings("fmasac-paper-no-ser", "3v3", 0, {}).train.use_ser
     assert not RunSpec.from_settings("fmasac-paper-fixed-alpha", "3v3", 0, {}).algo_config.learn_alpha

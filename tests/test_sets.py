@@ -78,7 +78,7 @@ def test_permuting_target_or_neighbour_slots_leaves_actor_and_critic_unchanged(m
         torch.testing.assert_close(p_logits, logits, atol=1e-5, rtol=1e-5)
         torch.testing.assert_close(p_q, q, atol=1e-5, rtol=1e-5)
     # the fixed-slot encoder is not invariant: the same permutation moves its outputs
-    slots = FMASAC(learner.spec, FMASACConfig(target_memory=memory, hidden_dim=16), seed=0)
+    slots = FMASAC(learner.spec, FMASACConfig(encoder="slots", target_memory=memory, hidden_dim=16), seed=0)
     x, px = (slots.inputs({"obs": o, "actions": actions}) for o in (obs, permute_slots(obs, layout, [2, 0, 1], [1, 0])))
     assert not torch.allclose(slots.actor(x)[0], slots.actor(px)[0], atol=1e-4)
 

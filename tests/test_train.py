@@ -198,7 +198,7 @@ def test_cli_train_evaluate_render_and_bad_input(tmp_path, capsys):
     out = tmp_path / "cli"
     sets = [x for k, v in TINY.items() for x in ("--set", f"{k}={v}")]
     assert main(["train", "--algo", "fmasac-fixed-alpha", "--steps", "40", "--out", str(out), "--no-progress",
-                 *sets]) == 0
+                 *sets, "--set", "encoder=slots"]) == 0  # fixed slots: refused on another swarm size below
     assert yaml.safe_load((out / "config.yaml").read_text())["algo_config"]["learn_alpha"] is False
     assert main(["evaluate", str(out), "--episodes", "5"]) == 0
     rec = yaml.safe_load((out / "eval.json").read_text())

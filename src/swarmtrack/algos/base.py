@@ -117,11 +117,13 @@ class LearnerConfig:
     (the paper's). The team reward is their sum, so what leaves a UAV's learning signal is the other
     UAVs' terms, which its own action barely moves: MAPPO 0.310 -> 0.591 at 300k steps, FMASAC 0.498
     -> 0.679 at 1M (results/learning_ablation.md). Each learner's file says how it uses it."""
-    encoder: str = "slots"
-    """How the recurrent networks read their input (nn/sets.py): "slots", one Linear layer over the
-    flat input, each target and neighbour slot with weights of its own (the paper's); "sets", one
-    shared encoder per target and per neighbour, pooled, so that slot order does not matter and no
-    weight depends on the swarm's size."""
+    encoder: str = "sets"
+    """How the recurrent networks read their input (nn/sets.py): "sets" (ours), one shared encoder per
+    target and per neighbour, pooled, so that slot order does not matter and no weight depends on the
+    swarm's size; "slots" (the paper's, and ``-paper``), one Linear layer over the flat input, each
+    target and neighbour slot with weights of its own. Measured in results/learning_ablation.md on top
+    of target memory: MAPPO 0.734 -> 0.8 at 1M, FMASAC 0.59 -> 0.8 at 300k steps; an update costs
+    about twice as much."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""

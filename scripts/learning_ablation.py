@@ -290,8 +290,12 @@ def table() -> None:
         summary[name] = cells
         changed = ", ".join(f"{k}={v}" for k, v in differences_from_paper(algo, run_dir(name, seeds[0])).items())
         done = [x for x in mins if x is not None]
-        running = [s for s in seeds if not finished(name, s)]
-        state = f" (in progress: seed {' '.join(map(str, running))})" if running else ""
+        from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
+
+        short = [(s, latest_checkpoint(run_dir(name, s))) for s in seeds if not finished(name, s)]
+        where = [f"seed {s} {'training' if training_now(name, s) else 'stopped'} at "
+                 f"{checkpoint_steps(c) // 1000 if c else 0}k" for s, c in short]
+        state = f" ({', '.join(where)})" if where else ""
         label = f"{name} **(defaults)**" if name in DEFAULT_ROWS else name
         lines.append(f"| {label} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
                      f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "

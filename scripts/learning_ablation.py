@@ -343,7 +343,7 @@ def table() -> None:
 
 
 README = ROOT / "README.md"
-MAIN_JOB_STEPS = 300_000  # the README's main job: FMASAC at today's defaults, seed 0, this many steps
+MAIN_JOB_STEPS = 150_000  # the README's main job: FMASAC at today's defaults, seed 0, this many steps
 RESULTS_START, RESULTS_END = "<!-- results:start -->", "<!-- results:end -->"
 PAPER_SUCCESS_3V3 = "1.00"  # the paper's Table 5, FMASAC on 3v3
 

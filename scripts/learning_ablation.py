@@ -149,7 +149,7 @@ def finished(name: str, seed: int) -> bool:
 
 def training_now(name: str, seed: int) -> bool:
     """Whether some process (an earlier queue's) is training this run folder now."""
-    out = subprocess.run(["pgrep", "-f", f"{run_dir(name, seed)} "], capture_output=True, text=True).stdout
+    out = subprocess.run(["pgrep", "-f", f"/{run_dir(name, seed).name} "], capture_output=True, text=True).stdout
     return bool(out.split())
 
 
@@ -359,8 +359,9 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
         if not rs:
             return None
         succ = [r["success"] for r in rs]
-        ci = bootstrap_ci(succ) if len(rs) > 1 else None
-        seeds = f" ({' '.join(f'{v:.3f}' for v in succ)}; 95% interval {ci[0]:.3f}-{ci[1]:.3f})" if ci else ""
+        ci = bootstrap_ci(succ) if len(rs) > 2 else None
+        interval = f"; 95% interval {ci[0]:.3f}-{ci[1]:.3f}" if ci else ""
+        seeds = f" ({' '.join(f'{v:.3f}' for v in succ)}{interval})" if len(rs) > 1 else ""
         return (f"| {label}{note} | {np.mean(succ):.3f}{seeds} | {np.mean([r['tracked_targets'] for r in rs]):.2f} | "
                 f"{np.mean([r['return'] for r in rs]):.0f} |")
     def seeds(rs):

@@ -31,9 +31,10 @@ class FMASACConfig(SoftConfig):
     """FMASAC settings. Paper's (Table 4): gamma, critic_lr, td_lambda, target_update_interval, the
     buffer and minibatch sizes' units. Ours, each measured against the paper's value in
     results/learning_ablation.md (``fmasac-paper`` restores the paper's): body-frame inputs
-    (``obs_frame``), individual credit (``credit``, LearnerConfig), the entropy target, the actor
-    learning rate, and, in the registry's training overrides, one update per episode on minibatches of
-    32 episodes (TrainConfig: 0.5 and 64)."""
+    (``obs_frame``), individual credit (``credit``), the target memory (``target_memory``) and the
+    entity-set encoder (``encoder``), all in LearnerConfig; the entropy target, the actor learning
+    rate, and, in the registry's training overrides, one update per episode on minibatches of 32
+    episodes (TrainConfig: 0.5 and 64)."""
 
     actor_lr: float = 1e-3
     """Actor learning rate (ours; the paper's 1e-4 leaves the actor far behind its critic)."""

@@ -33,7 +33,8 @@ class MAPPOConfig(LearnerConfig):
     learning rates 5e-4, 15 PPO epochs over 1 minibatch, clip 0.2, GAE lambda 0.95, entropy coefficient
     0.01, Huber value loss with delta 10, gradient clip 10, ValueNorm), with the paper's gamma 0.99.
     Ours, measured in results/learning_ablation.md (``mappo-paper`` restores the original): body-frame
-    inputs, individual credit (LearnerConfig) and, in the registry, 64 fresh episodes per update."""
+    inputs, individual credit, the target memory and the entity-set encoder (LearnerConfig) and, in the
+    registry, 64 fresh episodes per update."""
 
     gae_lambda: float = 0.95
     """GAE lambda."""

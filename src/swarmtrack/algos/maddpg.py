@@ -27,7 +27,9 @@ from .soft import RecurrentLearner
 class MADDPGConfig(LearnerConfig):
     """MADDPG settings: EPyMARL's published MADDPG defaults (Papoudakis et al., 2021: learning rates 5e-4,
     soft target updates with tau 0.01, logits regularisation 1e-3, Gumbel temperature 1), with the
-    paper's gamma 0.99 and the same networks and replay buffer as FMASAC."""
+    paper's gamma 0.99 and the same networks and replay buffer as FMASAC. Ours, from LearnerConfig and
+    measured on FMASAC and MAPPO only (``maddpg-paper`` restores the original inputs): body-frame inputs,
+    individual credit, the target memory and the entity-set encoder of the actor."""
 
     actor_lr: float = 5e-4
     """Actor learning rate (EPyMARL)."""

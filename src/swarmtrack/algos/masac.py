@@ -29,7 +29,9 @@ from .soft import SoftActorCritic, SoftConfig
 @dataclass(frozen=True)
 class MASACConfig(SoftConfig):
     """MASAC settings: the paper's Table 4 values where they apply (shared with FMASAC); one-step targets
-    (eq. 2), so no TD(lambda) and no mixer settings."""
+    (eq. 2), so no TD(lambda) and no mixer settings. Ours, from LearnerConfig and measured on FMASAC and
+    MAPPO only (results/learning_ablation.md; ``masac-paper`` restores the paper's): body-frame inputs,
+    individual credit, the target memory and the entity-set encoder of the actor."""
 
 
 class CentralCritic(nn.Module):

@@ -141,7 +141,7 @@ def cmd_render(args) -> int:
     history = record_episode(policy, cfg, seed=seed)
     changed = "".join(f", {k}={v}" for k, v in overrides.items())
     mode = ", sampled actions" if args.stochastic else ""
-    title = f"{name} on {scenario}{changed}: first held-out episode of seed {seed}{mode}"
+    title = f"{Path(name).name} on {scenario}{changed}: first held-out episode of seed {seed}{mode}"
     if out.suffix.lower() == ".png":  # with the tracking summary the picture's own title gives
         from .env.render import episode_distances
 

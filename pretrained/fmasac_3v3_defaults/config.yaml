@@ -1,6 +1,6 @@
 algo: fmasac
 scenario: 3v3
-seed: 3
+seed: 0
 env_overrides: {}
 env:
   n_uavs: 3
@@ -22,6 +22,9 @@ env:
   ser_anneal_episodes: 1000
   boundary_scale: 1000.0
   spawn_fraction: 0.25
+  failure_step: -1
+  failed_uavs: 1
+  message_loss: 0.0
 algo_config:
   gamma: 0.99
   actor_lr: 0.001
@@ -31,8 +34,9 @@ algo_config:
   separate_actors: false
   reward_scale: 1.0
   obs_frame: body
-  target_memory: false
+  target_memory: true
   credit: individual
+  encoder: sets
   per_step_gru: false
   alpha_lr: 0.0003
   initial_alpha: 0.2
@@ -58,7 +62,7 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 22d49e6e33b814a72493fba888b524a96d9e6bdf-dirty
+  commit: 1e4256f9a3cc7ab59dcaf357f28e67e5459f0f16-dirty
   python: 3.11.7
   numpy: 2.4.6
   machine:

@@ -1,6 +1,6 @@
 algo: mappo
 scenario: 3v3
-seed: 0
+seed: 2
 env_overrides: {}
 env:
   n_uavs: 3
@@ -22,6 +22,9 @@ env:
   ser_anneal_episodes: 1000
   boundary_scale: 1000.0
   spawn_fraction: 0.25
+  failure_step: -1
+  failed_uavs: 1
+  message_loss: 0.0
 algo_config:
   gamma: 0.99
   actor_lr: 0.0005
@@ -31,7 +34,9 @@ algo_config:
   separate_actors: false
   reward_scale: 1.0
   obs_frame: body
-  target_memory: false
+  target_memory: true
+  credit: individual
+  encoder: sets
   per_step_gru: false
   gae_lambda: 0.95
   ppo_epochs: 15
@@ -39,15 +44,10 @@ algo_config:
   entropy_coef: 0.01
   huber_delta: 10.0
   value_norm_beta: 0.99999
-  credit: individual
 train:
   total_steps: 1005000
   num_envs: 64
-  batch_size: 64
-  buffer_size: 5000
-  updates_per_episode: 0.5
   use_ser: true
-  relabel_ser: true
   eval_interval: 25000
   eval_episodes: 32
   checkpoint_interval: 100000
@@ -56,7 +56,7 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 22d49e6e33b814a72493fba888b524a96d9e6bdf-dirty
+  commit: 5777f5e5cf3ba27e9abf88d9172653fd6c4d253b
   python: 3.11.7
   numpy: 2.4.6
   machine:

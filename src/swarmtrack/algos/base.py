@@ -108,7 +108,8 @@ class LearnerConfig:
     dead-reckoned, as the tracker policy keeps it; nn/features.py) to its network inputs (ours; the
     paper's networks see the current observation only, ``-paper`` entries turn it off). With
     individual credit it helps every learner measured (results/learning_ablation.md, 3v3 at 1M steps,
-    the same seeds with and without): FMASAC and MAPPO gain 5 to 8 points of success; with team
+    the same seeds with and without): FMASAC 0.670 -> 0.750 (seeds 0 1), MAPPO 0.664 -> 0.734 (seeds
+    0-4); with team
     credit it did not help (FMASAC 0.087 against 0.263 at 300k steps, seed 0). It needs the tracking
     environment's layout: an opaque observation gets no memory."""
     credit: str = "individual"
@@ -122,8 +123,9 @@ class LearnerConfig:
     target and per neighbour, pooled, so that slot order does not matter and no weight depends on the
     swarm's size; "slots" (the paper's, and ``-paper``), one Linear layer over the flat input, each
     target and neighbour slot with weights of its own. Measured in results/learning_ablation.md on top
-    of target memory: MAPPO 0.734 -> 0.8 at 1M, FMASAC 0.59 -> 0.8 at 300k steps; an update costs
-    about twice as much."""
+    of target memory, 3v3 held-out success: FMASAC 0.593 -> 0.814 at 300k steps (seeds 0 1 against
+    0-3), 0.750 -> 0.833 at 1M (seeds 0 1 against 0); MAPPO 0.674 -> 0.817 at 300k and 0.734 -> 0.788
+    at 1M (seeds 0-4 against 0-2). An update costs about twice as much."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""

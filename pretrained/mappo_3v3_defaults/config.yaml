@@ -1,6 +1,6 @@
 algo: mappo
 scenario: 3v3
-seed: 2
+seed: 4
 env_overrides: {}
 env:
   n_uavs: 3
@@ -56,7 +56,7 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 5777f5e5cf3ba27e9abf88d9172653fd6c4d253b
+  commit: 4b575ad9c5a9335b9a25bf7cfc2109ab2e09d34c
   python: 3.11.7
   numpy: 2.4.6
   machine:

@@ -124,8 +124,8 @@ class LearnerConfig:
     swarm's size; "slots" (the paper's, and ``-paper``), one Linear layer over the flat input, each
     target and neighbour slot with weights of its own. Measured in results/learning_ablation.md on top
     of target memory, 3v3 held-out success: FMASAC 0.593 -> 0.814 at 300k steps (seeds 0 1 against
-    0-3), 0.750 -> 0.833 at 1M (seeds 0 1 against 0); MAPPO 0.674 -> 0.817 at 300k and 0.734 -> 0.788
-    at 1M (seeds 0-4 against 0-2). An update costs about twice as much."""
+    0-3), 0.750 -> 0.833 at 1M (seeds 0 1 against 0); MAPPO 0.674 -> 0.817 at 300k and 0.734 -> 0.795
+    at 1M (seeds 0-4). An update costs about twice as much."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""

@@ -98,10 +98,6 @@ def cmd_evaluate(args) -> int:
         raise UsageError(f"--violins must end in .png, got {args.violins!r}")
     policy, cfg, scenario, overrides, name = _policy(args)
     seed = EVAL_SEED if args.seed is None else args.seed
-    result, metrics = evaluate_metrics(policy, cfg, scenario=scenario, overrides=overrides, policy_name=name,
-                                       episodes=args.episodes, seed=seed, deterministic=not args.stochastic,
-                                       progress=sys.stderr.isatty())
-    result["provenance"] = provenance()
     default = Path(args.run_dir) / "eval.json" if args.run_dir else Path("eval.json")
     out = Path(args.out) if args.out else default
     if not args.out and args.run_dir and default.exists():  # keep a run's own evaluation unless told
@@ -111,10 +107,15 @@ def cmd_evaluate(args) -> int:
             old = json.loads(default.read_text())
         except (OSError, ValueError):
             old = {}
-        same = ("episodes", "seed", "deterministic", "scenario", "overrides")
-        if any(old.get(k) != result.get(k) for k in same):
+        planned = {"episodes": args.episodes, "seed": seed, "deterministic": not args.stochastic,
+                   "scenario": scenario, "overrides": dict(overrides)}  # checked before the episodes run
+        if any(old.get(k) != v for k, v in planned.items()):
             raise UsageError(f"{default} holds another evaluation ({old.get('episodes')} episodes, seed "
                              f"{old.get('seed')}); give --out to write this one elsewhere")
+    result, metrics = evaluate_metrics(policy, cfg, scenario=scenario, overrides=overrides, policy_name=name,
+                                       episodes=args.episodes, seed=seed, deterministic=not args.stochastic,
+                                       progress=sys.stderr.isatty())
+    result["provenance"] = provenance()
     atomic_write_json(out, result)
     print(f"{name} on {scenario} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "

@@ -14,7 +14,7 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
     entity-set actor (``encoder="sets"``) can: its weights do not depend on n or m, and are loaded into an
     actor built for ``env``; any other run raises ValueError saying why."""
     from .checkpoint import latest_checkpoint, load_state
-    from .loop import check_portable, load_learner_state, same_sizes
+    from .loop import CHECKPOINT_MISMATCH, check_portable, checkpoint_mismatch, load_learner_state, same_sizes
 
     spec = RunSpec.load(run_dir)
     if env is not None:
@@ -28,7 +28,6 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
     actor_only = env is not None and not same_sizes(spec.env_config, env)
     try:
         load_learner_state(learner, state, ckpt, actor_only=actor_only)
-    except (KeyError, TypeError, RuntimeError, AttributeError) as exc:
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ValueError(f"{ckpt} does not fit {run_dir}/config.yaml (edited, or another run's?): {message}") from None
+    except CHECKPOINT_MISMATCH as exc:
+        raise checkpoint_mismatch(ckpt, run_dir, exc) from None
     return spec, learner.policy(deterministic=deterministic, seed=seed)

@@ -27,6 +27,7 @@ from ..env.core import VectorTrackingEnv
 from ..env.observations import ObsLayout
 from ..eval.evaluate import run_episodes
 from ..io import atomic_write_bytes, check_writable, open_append, provenance
+from ..nn.features import MEMORY_FEATURES
 from .buffer import EpisodeBuffer
 from .checkpoint import BUFFER_FILE, checkpoint_steps, latest_checkpoint, load_state, save_checkpoint
 from .config import TrainConfig, build, split_overrides
@@ -196,7 +197,7 @@ def memory_needed(spec: RunSpec, env: EnvConfig) -> dict[str, int]:
     layout = ObsLayout.of(env)
     n, T, B, H = env.n_uavs, env.episode_limit, spec.train.num_envs, spec.algo_config.hidden_dim
     per_episode = 4 * (T + 1) * (n * layout.obs_dim + layout.state_dim + 3 * n + 2)
-    inputs = layout.obs_dim + 7 * env.n_targets + env.n_actions + n  # featurised width, memory included
+    inputs = layout.obs_dim + MEMORY_FEATURES * env.n_targets + env.n_actions + n  # featurised, memory included
     out = {"rollout": B * per_episode + 4 * B * (T + 1) * n * (inputs + 4 * H),
            "networks": 16 * 8 * (3 * (2 * H * H) + H * (inputs + env.n_actions + layout.state_dim))}
     if algo_entry(spec.algo).learner.off_policy:
@@ -218,6 +219,16 @@ def check_memory(spec: RunSpec, env: EnvConfig) -> None:
         raise ValueError(f"these settings need about {sum(need.values()) / 2**30:,.1f} GiB ({parts}); this machine "
                          f"has {total / 2**30:,.1f} GiB. Lower buffer_size, num_envs, episode_limit, hidden_dim "
                          "or the swarm's size")
+
+
+# what loading a checkpoint into learners and counters of another shape raises
+CHECKPOINT_MISMATCH = (KeyError, TypeError, RuntimeError, AttributeError, IndexError)
+
+
+def checkpoint_mismatch(ckpt: Path, run_dir: Path, exc: BaseException) -> ValueError:
+    """The one-line error for a checkpoint that does not fit its run's config.yaml."""
+    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return ValueError(f"{ckpt} does not fit {Path(run_dir) / 'config.yaml'} (edited, or another run's?): {message}")
 
 
 def load_learner_state(learner: Any, state: dict[str, Any], ckpt: Path, actor_only: bool = False) -> None:
@@ -370,10 +381,8 @@ class Run:
         s = load_state(ckpt)
         try:
             self._restore(ckpt, s)
-        except (KeyError, TypeError, RuntimeError, AttributeError, IndexError) as exc:
-            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise ValueError(f"{ckpt} does not fit this run's config.yaml (edited, or another run's?): "
-                             f"{message}") from None
+        except CHECKPOINT_MISMATCH as exc:
+            raise checkpoint_mismatch(ckpt, self.dir, exc) from None
 
     def _restore(self, ckpt: Path, s: dict[str, Any]) -> None:
         load_learner_state(self.learner, s, ckpt)

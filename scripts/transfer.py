@@ -1,17 +1,24 @@
 """Zero-shot transfer: policies trained on 3v3 with entity-set networks (``encoder=sets``), evaluated
 unchanged on other swarm sizes, beside the reference policies on the same episodes.
 
-    python scripts/transfer.py          # evaluates what is missing (cached), writes the table and figure
+    python scripts/transfer.py            # evaluates what is missing (cached), writes the table and figure
+    python scripts/transfer.py finetune   # first fine-tunes each finished 3v3 FMASAC run on 5v5 and 10v10
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
 policy's most likely action), and writes ``results/transfer.md`` and ``results/transfer.png``. Results are
 cached in ``runs/transfer/`` by run, checkpoint and scenario; nothing in the outputs is typed by hand.
+
+``finetune`` starts, or resumes, a run per finished 3v3 FMASAC set run and larger size in
+``runs/finetune/`` (``swarmtrack train --init-from``: the 3v3 actor, critics and temperature, a fresh
+mixer, FINETUNE_STEPS steps of that size); the table shows those that have finished beside the
+zero-shot policies.
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -20,6 +27,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 ABLATION = ROOT / "runs" / "ablation"
 CACHE = ROOT / "runs" / "transfer"
+FINETUNE = ROOT / "runs" / "finetune"
+FINETUNE_STEPS = 100_500  # a tenth of the paper's 1,005,000
+FINETUNE_SCENARIOS = ("5v5", "10v10")
+FINETUNED = f"FMASAC, 3v3 then fine-tuned {FINETUNE_STEPS // 1000}k steps on the row's size"
 RESULTS = ROOT / "results"
 EPISODES = 100
 # label -> (preset, overrides): the paper's three sizes, their uniform-spawn twins, and n != m
@@ -34,17 +45,43 @@ SET_ROWS = {"individual-credit-target-memory-sets": "FMASAC (sets, memory), trai
             "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3"}
 
 
-def finished_runs(prefix: str) -> list[Path]:
-    """The run folders of an ablation row whose training has finished (latest checkpoint at the end)."""
+def finished(folder: Path) -> bool:
+    """Whether a run folder's training has finished (its latest checkpoint at its end)."""
     from swarmtrack.train import RunSpec
     from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
 
-    out = []
-    for folder in sorted(p for p in ABLATION.glob(f"{prefix}_seed*") if p.is_dir()):
-        ckpt = latest_checkpoint(folder)
-        if ckpt is not None and checkpoint_steps(ckpt) >= RunSpec.load(folder).train.total_steps:
-            out.append(folder)
-    return out
+    ckpt = latest_checkpoint(folder) if (folder / "config.yaml").exists() else None
+    return ckpt is not None and checkpoint_steps(ckpt) >= RunSpec.load(folder).train.total_steps
+
+
+def finished_runs(prefix: str) -> list[Path]:
+    """The run folders of an ablation row whose training has finished."""
+    return [p for p in sorted(ABLATION.glob(f"{prefix}_seed*")) if p.is_dir() and finished(p)]
+
+
+def finetune_dir(source: Path, scenario: str) -> Path:
+    return FINETUNE / f"{source.name}_to_{scenario}"
+
+
+def finetune() -> None:
+    """Fine-tune every finished 3v3 FMASAC set run on each larger size (resuming unfinished ones)."""
+    from swarmtrack.train import RunSpec
+
+    exe = str(Path(sys.executable).with_name("swarmtrack"))
+    for source in finished_runs(next(iter(SET_ROWS))):
+        for scenario in FINETUNE_SCENARIOS:
+            folder = finetune_dir(source, scenario)
+            if finished(folder):
+                continue
+            if (folder / "config.yaml").exists():
+                command = [exe, "train", "--resume", str(folder), "--no-progress"]
+            else:
+                command = [exe, "train", "--init-from", str(source), "--scenario", scenario, "--seed",
+                           str(RunSpec.load(source).seed), "--steps", str(FINETUNE_STEPS), "--out", str(folder),
+                           "--no-progress"]
+            print(f"fine-tuning {folder.name}", file=sys.stderr)
+            subprocess.run(["nice", "-n", "19", *command], check=True)
+
 
 
 def learned_runs() -> dict[str, list[Path]]:
@@ -77,6 +114,11 @@ def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
 def main() -> int:
     import torch
 
+    if sys.argv[1:] == ["finetune"]:
+        finetune()
+    elif sys.argv[1:]:
+        print("usage: python scripts/transfer.py [finetune]", file=sys.stderr)
+        return 2
     from swarmtrack.policies import make_policy
     from swarmtrack.train import load_trained_policy
     from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
@@ -94,6 +136,13 @@ def main() -> int:
                     return load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
                 rows.setdefault(label, {}).setdefault(scen_label, []).append(evaluate(name, make, scenario, overrides))
             print(f"evaluated {name}", file=sys.stderr)
+            for scenario in FINETUNE_SCENARIOS:  # the fine-tuned twin on its own size, once finished
+                tuned = finetune_dir(folder, scenario)
+                if finished(tuned) and label == next(iter(SET_ROWS.values())):
+                    last = latest_checkpoint(tuned)
+                    policy = load_trained_policy(tuned, deterministic=True, checkpoint=last)[1]
+                    result = evaluate(f"{tuned.name}@{last.name}", lambda cfg, p=policy: p, scenario, {})
+                    rows.setdefault(FINETUNED, {}).setdefault(scenario, []).append(result)
     for ref in REFERENCES:
         for scen_label, (scenario, overrides) in SCENARIOS.items():
             rows.setdefault(ref, {})[scen_label] = [evaluate(ref, lambda cfg, r=ref: make_policy(r, cfg, seed=0),
@@ -103,9 +152,11 @@ def main() -> int:
     return 0
 
 
-def cell(results: list[dict], key: str, digits: int) -> str:
+def cell(results: list[dict] | None, key: str, digits: int) -> str:
+    if not results:
+        return "–"
     values = [r[key] for r in results]
-    mean = f"**{np.mean(values):.{digits}f}**"
+    mean = f"{np.mean(values):.{digits}f}"
     return mean if len(values) == 1 else f"{mean} ({' '.join(f'{v:.{digits}f}' for v in values)})"
 
 
@@ -122,14 +173,17 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
     header = ["scenario", "bound", *rows.keys()]
     lines += ["", "Success rate:", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for scen in SCENARIOS:
-        lines.append(f"| {scen} | {bounds[scen]:.2f} | " + " | ".join(cell(rows[p][scen], "success", 3) for p in rows)
-                     + " |")
+        cells = " | ".join(cell(rows[p].get(scen), "success", 3) for p in rows)
+        lines.append(f"| {scen} | {bounds[scen]:.2f} | {cells} |")
     lines += ["", "Distinct targets tracked (of m):", "", "| " + " | ".join(h for h in header if h != "bound") + " |",
               "|" + "---|" * (len(header) - 1)]
     for scen in SCENARIOS:
-        lines.append(f"| {scen} | " + " | ".join(cell(rows[p][scen], "targets", 2) for p in rows) + " |")
-    lines += ["", "Size-specific and fine-tuned policies on 5v5 and 10v10 are not in this table: those runs have "
-              "not been trained yet.", ""]
+        lines.append(f"| {scen} | " + " | ".join(cell(rows[p].get(scen), "targets", 2) for p in rows) + " |")
+    if FINETUNED not in rows:
+        lines += ["", f"No fine-tuned run has finished yet (`python scripts/transfer.py finetune`: "
+                  f"{FINETUNE_STEPS:,} steps on each of {', '.join(FINETUNE_SCENARIOS)} from each 3v3 FMASAC run)."]
+    lines += ["", "Size-specific policies on 5v5 and 10v10 are not in this table: those runs have not been trained "
+              "yet.", ""]
     (RESULTS / "transfer.md").write_text("\n".join(lines))
     print(f"wrote {RESULTS / 'transfer.md'}")
 
@@ -141,17 +195,18 @@ def write_figure(rows: dict[str, dict[str, list[dict]]]) -> None:
     fig = Figure(figsize=(6.4, 4.0), dpi=120)
     ax = fig.add_subplot()
     for name, by_scen in rows.items():
-        means = [np.mean([r["success"] for r in by_scen[s]]) for s in sizes]
+        shown = [k for k, s in enumerate(sizes) if by_scen.get(s)]
+        means = [np.mean([r["success"] for r in by_scen[sizes[k]]]) for k in shown]
         style = "-o" if name not in REFERENCES else "--s"
-        ax.plot(range(len(sizes)), means, style, label=name)
+        ax.plot(shown, means, style, label=name)
         for k, s in enumerate(sizes):  # each seed as a dot
-            if len(by_scen[s]) > 1:
+            if len(by_scen.get(s, [])) > 1:
                 ax.plot([k] * len(by_scen[s]), [r["success"] for r in by_scen[s]], ".", color=ax.lines[-1].get_color(),
                         alpha=0.5)
     ax.set_xticks(range(len(sizes)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in sizes])
     ax.set_ylim(0, 1.02)
     ax.set_ylabel("held-out success rate")
-    ax.set_title("Trained on 3v3, evaluated unchanged on larger swarms")
+    ax.set_title("Trained on 3v3, evaluated on larger swarms")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()

@@ -157,23 +157,33 @@ def cmd_train(args) -> int:
     from .train import Run, RunSpec
 
     if args.resume:
-        if args.algo or args.overrides:
-            raise UsageError("--resume continues a run as configured; give no --algo or --set with it "
+        if args.algo or args.overrides or args.init_from:
+            raise UsageError("--resume continues a run as configured; give no --algo, --set or --init-from with it "
                              "(--steps N extends it to N steps)")
         run = Run.resume(Path(args.resume), total_steps=args.steps)
         print(f"resuming {args.resume} at {run.env_steps} of {run.spec.train.total_steps} steps", file=sys.stderr)
     else:
-        if not args.algo:
-            raise UsageError("train needs --algo (or --resume RUN_DIR)")
-        scenario = args.scenario or "3v3"
         seed = 0 if args.seed is None else args.seed
-        spec = RunSpec.from_settings(args.algo, scenario, seed, parse_overrides(args.overrides), args.steps)
-        out = Path(args.out) if args.out else Path("runs") / f"{args.algo}_{scenario}_seed{seed}"
+        if args.init_from:
+            from .train.finetune import fine_tune_spec
+
+            spec = fine_tune_spec(args.init_from, parse_overrides(args.overrides), args.algo, args.scenario, seed,
+                                  args.steps)
+        elif not args.algo:
+            raise UsageError("train needs --algo (or --resume RUN_DIR, or --init-from RUN_DIR)")
+        else:
+            spec = RunSpec.from_settings(args.algo, args.scenario or "3v3", seed, parse_overrides(args.overrides),
+                                         args.steps)
+        out = Path(args.out) if args.out else Path("runs") / f"{spec.algo}_{spec.scenario}_seed{seed}"
         run = Run.create(out, spec)
         changed = " ".join(f"{k}={v}" for k, v in spec.env_overrides.items())
-        print(f"training {args.algo} on {scenario}{f' with {changed}' if changed else ''} ({spec.env_config.n_uavs} "
-              f"UAVs, {spec.env_config.n_targets} targets; seed {seed}, {spec.train.total_steps:,} steps) in {out}",
-              file=sys.stderr)
+        print(f"training {spec.algo} on {spec.scenario}{f' with {changed}' if changed else ''} "
+              f"({spec.env_config.n_uavs} UAVs, {spec.env_config.n_targets} targets; seed {seed}, "
+              f"{spec.train.total_steps:,} steps) in {out}", file=sys.stderr)
+        if run.spec.init_from:
+            source = run.spec.init_from
+            print(f"starting from {source['run']} at {source['env_steps']:,} steps: copied "
+                  f"{', '.join(source['copied'])}; everything else starts fresh", file=sys.stderr)
     if run.final_steps != run.spec.train.total_steps:
         print(f"note: training stops at {run.final_steps:,} steps, after whole rollouts of {run.rollout_steps:,} "
               "steps", file=sys.stderr)
@@ -288,6 +298,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="environment steps (default 1,005,000); with --resume, extends the run to this many")
     p.add_argument("--out", default=None, help="run folder (default runs/ALGO_SCENARIO_seedN)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue this run from its last checkpoint")
+    p.add_argument("--init-from", default=None, metavar="RUN_DIR",
+                   help="fine-tune: a new run starting from this run's latest weights (or from RUN_DIR/checkpoints/"
+                        "step_N), with its learner and settings; --scenario and --set change them")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 

@@ -91,6 +91,8 @@ class RunSpec:
     env_overrides: dict[str, Any]
     algo_config: Any
     train: TrainConfig
+    init_from: dict[str, Any] | None = None
+    """Where the starting weights come from, for a fine-tuned run (finetune.py); None: the seed's."""
 
     @property
     def env_config(self) -> EnvConfig:
@@ -101,6 +103,8 @@ class RunSpec:
                   "env_overrides": self.env_overrides, "env": self.env_config.to_dict(),
                   "algo_config": dataclasses.asdict(self.algo_config), "train": self.train_record(),
                   "provenance": provenance()}
+        if self.init_from is not None:
+            record["init_from"] = self.init_from
         return yaml.safe_dump(record, sort_keys=False)
 
     def train_record(self) -> dict[str, Any]:
@@ -136,14 +140,17 @@ class RunSpec:
 
     @classmethod
     def from_settings(cls, algo: str, scenario: str, seed: int, settings: dict[str, Any],
-                      total_steps: int | None = None) -> RunSpec:
+                      total_steps: int | None = None, init_from: dict[str, Any] | None = None,
+                      learner_settings: dict[str, Any] | None = None) -> RunSpec:
+        """The run's settings: the registry entry's, then ``learner_settings`` (a fine-tuned run's source
+        learner config), then ``settings`` (``--set``)."""
         entry = algo_entry(algo)
         over = split_overrides(settings, entry.config)
         unread = sorted(set(over.train) & OFF_POLICY_SETTINGS) if not entry.learner.off_policy else []
         if unread:
             raise ValueError(f"{algo} learns from fresh episodes, not a replay buffer: it does not read "
                              f"{', '.join(unread)}")
-        algo_cfg = build(entry.config, {**entry.overrides, **over.algo})
+        algo_cfg = build(entry.config, {**entry.overrides, **(learner_settings or {}), **over.algo})
         train_values = {**entry.train_overrides, **over.train}
         if total_steps is not None:
             train_values["total_steps"] = total_steps
@@ -151,7 +158,7 @@ class RunSpec:
         env = make_config(scenario, **over.env)  # validate now, before anything is written
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
             raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
-        spec = cls(algo, scenario, seed, over.env, algo_cfg, train_cfg)
+        spec = cls(algo, scenario, seed, over.env, algo_cfg, train_cfg, init_from)
         check_memory(spec, env)
         return spec
 
@@ -165,7 +172,8 @@ class RunSpec:
             entry = algo_entry(record["algo"])
             return cls(record["algo"], record["scenario"], int(record["seed"]), dict(record["env_overrides"] or {}),
                        build(entry.config, _with_legacy(entry.config, record["algo_config"], LEGACY_ALGO_SETTINGS)),
-                       build(TrainConfig, _with_legacy(TrainConfig, record["train"], LEGACY_TRAIN_SETTINGS)))
+                       build(TrainConfig, _with_legacy(TrainConfig, record["train"], LEGACY_TRAIN_SETTINGS)),
+                       record.get("init_from"))
         except (KeyError, TypeError, yaml.YAMLError) as exc:
             raise ValueError(f"{path}: not a valid run config ({exc})") from None
 
@@ -306,10 +314,14 @@ class Run:
             raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
         try:  # build everything before config.yaml is written: a failed start leaves no run to block a retry
             run = cls(run_dir, spec)
+            run.start_from_source()
         except (MemoryError, RuntimeError, OverflowError) as exc:
             lock.close()
             raise ValueError(f"cannot start a run with these settings: {str(exc).splitlines()[0]}") from None
-        atomic_write_bytes(run_dir / "config.yaml", spec.to_yaml().encode())
+        except ValueError:
+            lock.close()
+            raise
+        atomic_write_bytes(run_dir / "config.yaml", run.spec.to_yaml().encode())
         run.lock, run.logger = lock, RunLogger(run_dir)
         return run
 
@@ -325,6 +337,7 @@ class Run:
         run.lock = lock
         ckpt = latest_checkpoint(run_dir)
         if ckpt is None:  # killed before the first checkpoint: start over in the same folder
+            run.start_from_source()
             run.logger = RunLogger(run_dir, resume_steps=0)
             return run
         run.load(ckpt)
@@ -348,6 +361,20 @@ class Run:
         record["train"]["total_steps"] = total_steps
         atomic_write_bytes(path, yaml.safe_dump(record, sort_keys=False).encode())
         return dataclasses.replace(spec, train=dataclasses.replace(spec.train, total_steps=total_steps))
+
+    def start_from_source(self) -> None:
+        """A fine-tuned run's starting weights (finetune.py); which networks were copied goes into the
+        spec (config.yaml), and a restart must copy the same ones."""
+        if self.spec.init_from is None:
+            return
+        from .finetune import warm_start
+
+        copied = warm_start(self.learner, self.spec.init_from)
+        recorded = self.spec.init_from.get("copied")
+        if recorded is not None and recorded != copied:
+            raise ValueError(f"init_from: {self.spec.init_from['run']} no longer gives the networks this run "
+                             f"recorded ({', '.join(recorded)})")
+        self.spec = dataclasses.replace(self.spec, init_from={**self.spec.init_from, "copied": copied})
 
     def close(self) -> None:
         """Close the logs and let another process take the folder (as the end of this process would)."""

@@ -1,0 +1,104 @@
+"""Fine-tuning: start a new run from another run's trained weights (``swarmtrack train --init-from``).
+
+The new run is an ordinary run (its own folder, seed, environment and budget); only its starting
+weights come from the source checkpoint. Every network of the new learner whose weights have the
+same names and shapes as the source's is copied, its target copy included; the others start fresh
+from the run's seed. An entity-set learner (``encoder="sets"``) trained on one swarm size therefore
+keeps its actor and its per-agent critics on any other size, while a network that reads the global
+state (FMASAC's mixer, MAPPO's value, MASAC's and MADDPG's critics) starts fresh when n or m
+changes. The temperature of a soft learner is copied too, so a fine-tuned policy keeps the entropy it
+was trained to; optimiser moments, counters and the replay buffer start empty.
+
+config.yaml records where the weights came from (``init_from``: the source run, its checkpoint, the
+steps it had trained, the SHA-256 of its state file, and which networks were copied), so a fine-tuned
+run can be rebuilt from its folder; a resume before the first checkpoint copies them again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from .checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint, load_state
+
+
+def resolve_source(source: str | Path) -> tuple[Path, Path]:
+    """(run folder, checkpoint folder) of RUN_DIR (its latest checkpoint) or RUN_DIR/checkpoints/step_N."""
+    path = Path(source)
+    if (path / "config.yaml").is_file():
+        ckpt = latest_checkpoint(path)
+        if ckpt is None:
+            raise ValueError(f"--init-from {source}: the run has no checkpoint yet")
+        return path, ckpt
+    run = path.parent.parent
+    if path.parent.name == "checkpoints" and (run / "config.yaml").is_file() and (path / STATE_FILE).is_file():
+        return run, path
+    raise ValueError(f"--init-from {source}: not a run folder, nor one of a run's checkpoints/step_* folders")
+
+
+def describe_source(source: str | Path) -> dict[str, Any]:
+    """What config.yaml records of the source (``init_from``), before any weight is copied."""
+    run, ckpt = resolve_source(source)
+    digest = hashlib.sha256((ckpt / STATE_FILE).read_bytes()).hexdigest()
+    return {"run": str(run), "checkpoint": ckpt.name, "env_steps": checkpoint_steps(ckpt), "sha256": digest}
+
+
+def fits(module: torch.nn.Module, weights: Any) -> bool:
+    """Whether ``weights`` (a saved state dict) has exactly the module's names and shapes."""
+    own = module.state_dict()
+    return (isinstance(weights, dict) and weights.keys() == own.keys()
+            and all(torch.is_tensor(w) and w.shape == own[k].shape for k, w in weights.items()))
+
+
+def warm_start(learner: Any, init_from: dict[str, Any]) -> list[str]:
+    """Copy the source checkpoint's fitting networks (and temperature) into ``learner``; return the names
+    copied. Raises ValueError when the file changed since it was recorded, or when not even the actor
+    fits (another learner, another width, or fixed-slot inputs on another swarm size)."""
+    ckpt = Path(init_from["run"]) / "checkpoints" / init_from["checkpoint"]
+    if not (ckpt / STATE_FILE).is_file():
+        raise ValueError(f"init_from: {ckpt} is gone; this run starts from its weights")
+    if hashlib.sha256((ckpt / STATE_FILE).read_bytes()).hexdigest() != init_from["sha256"]:
+        raise ValueError(f"init_from: {ckpt / STATE_FILE} has changed since this run recorded it")
+    saved = load_state(ckpt).get("learner")
+    if not isinstance(saved, dict):
+        raise ValueError(f"init_from: {ckpt / STATE_FILE} holds no learner state")
+    if not fits(learner.actor, saved.get("actor")):
+        raise ValueError(f"init_from: the actor in {ckpt} does not fit this run's actor (another learner, "
+                         "hidden_dim or input settings, or fixed-slot inputs (encoder=slots) on another swarm size)")
+    copied = []
+    for name, net in learner.networks.items():
+        if fits(net, saved.get(name)):
+            if any(not torch.isfinite(w).all() for w in saved[name].values()):
+                raise ValueError(f"init_from: {ckpt} has non-finite weights in {name}")
+            net.load_state_dict(saved[name])
+            copied.append(name)
+    log_alpha = saved.get("log_alpha")
+    if hasattr(learner, "log_alpha") and torch.is_tensor(log_alpha) and log_alpha.shape == learner.log_alpha.shape:
+        with torch.no_grad():
+            learner.log_alpha.copy_(log_alpha)
+        copied.append("temperature")
+    return copied
+
+
+def fine_tune_spec(source: str | Path, settings: dict[str, Any], algo: str | None = None,
+                   scenario: str | None = None, seed: int = 0, total_steps: int | None = None):
+    """The RunSpec of a run fine-tuned from ``source``: the source's learner and learner settings (``algo``,
+    if given, must name the same learner), its scenario and environment overrides unless ``scenario``
+    names another, then ``settings`` (``--set``) on top; the training settings are the registry's, as
+    for any new run."""
+    import dataclasses
+
+    from ..algos import algo_entry
+    from .loop import RunSpec
+
+    record = describe_source(source)
+    trained = RunSpec.load(record["run"])
+    algo = algo or trained.algo
+    if algo_entry(algo).learner is not algo_entry(trained.algo).learner:
+        raise ValueError(f"--init-from {source}: that run trained {trained.algo}, whose weights {algo} cannot use")
+    env_settings = dict(trained.env_overrides) if scenario is None else {}
+    return RunSpec.from_settings(algo, scenario or trained.scenario, seed, {**env_settings, **settings}, total_steps,
+                                 init_from=record, learner_settings=dataclasses.asdict(trained.algo_config))

@@ -37,6 +37,8 @@ def test_there_are_snippets_to_run():
 
 @pytest.mark.parametrize(("page", "index", "code"), SNIPPETS, ids=[f"{p}[{i}]" for p, i, _ in SNIPPETS])
 def test_python_snippet_runs(page, index, code, monkeypatch):
+    if "torchrl" in code:  # the one optional library a snippet uses
+        pytest.importorskip("torchrl", reason="torchrl is not installed (pip install -e '.[integrations]')")
     monkeypatch.chdir(ROOT)
     exec(compile(code, f"{page} (python block {index})", "exec"), {"__name__": "__docs__"})
 

@@ -103,6 +103,10 @@ def test_a_runs_own_evaluation_is_kept_unless_told(run, capsys):
     assert "holds another evaluation (4 episodes" in capsys.readouterr().err
     assert (run / "eval.json").read_text() == first
     assert main(["evaluate", str(run), "--episodes", "4"]) == 0  # the same evaluation again: replaced
+    assert main(["evaluate", str(run), "--episodes", "2", "--force"]) == 0
+    import json
+
+    assert json.loads((run / "eval.json").read_text())["episodes"] == 2
 
 
 def test_stale_files_and_a_headerless_metrics_file_are_refused(tmp_path, run, capsys):
@@ -117,12 +121,75 @@ def test_stale_files_and_a_headerless_metrics_file_are_refused(tmp_path, run, ca
     assert "does not start with the metrics header" in capsys.readouterr().err
 
 
-def test_resuming_without_the_replay_buffer_says_so(run, capsys):
+def test_resuming_without_the_replay_buffer_is_refused_unless_allowed_and_then_recorded(run, capsys):
+    import json
+
     buffer = latest_checkpoint(run) / "buffer.npz"
     assert buffer.exists()
     buffer.unlink()
-    assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress"]) == 0
+    metrics = (run / "metrics.csv").read_bytes()
+    assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "lost its replay buffer" in err and "--allow-inexact" in err
+    assert (run / "metrics.csv").read_bytes() == metrics and not (run / "resumes.jsonl").exists()
+    assert main(["train", "--resume", str(run), "--steps", "60", "--no-progress", "--allow-inexact"]) == 0
     assert "continues with an empty replay buffer" in capsys.readouterr().err
+    line = json.loads((run / "resumes.jsonl").read_text().splitlines()[-1])
+    assert line["inexact"].startswith("empty replay buffer") and line["env_steps"] == 40
+    assert main(["train", "--algo", "fmasac", "--allow-inexact", "--out", str(run / "x")]) == 2
+
+
+def test_a_full_disk_during_a_checkpoint_keeps_the_last_complete_one(run, monkeypatch, capsys):
+    import torch
+
+    from swarmtrack.train import Run
+
+    before = latest_checkpoint(run)
+    resumed = Run.resume(run, total_steps=60)
+
+    def full(*args, **kwargs):
+        raise RuntimeError("[enforce fail at inline_container.cc:664] . unexpected pos 1408 vs 1302")
+
+    monkeypatch.setattr(torch, "save", full)
+    with pytest.raises(OSError, match="cannot write checkpoint .*step_000000060 .*state.pt: .*unexpected pos"):
+        resumed.train(progress=False)
+    resumed.close()
+    assert latest_checkpoint(run) == before and not list((run / "checkpoints").glob(".*tmp"))
+    monkeypatch.undo()
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 0  # resumes from the kept one
+    assert latest_checkpoint(run).name == "step_000000060"
+
+
+def test_empty_names_and_file_options_ending_in_a_slash_are_refused(tmp_path, capsys):
+    for argv, why in ((["train", "--algo", "fmasac", "--out", ""], "--out is empty"),
+                      (["evaluate", "--policy", "greedy", "--scenario", ""], "--scenario is empty"),
+                      (["evaluate", ""], "RUN_DIR is empty"),
+                      (["evaluate", "--policy", "greedy", "--out", f"{tmp_path}/new/"], "names a folder"),
+                      (["render", "--policy", "greedy", "--out", f"{tmp_path}/x.png/"], "names a folder")):
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and why in err, (argv, err)
+    assert not list(tmp_path.iterdir())
+
+
+def test_metrics_csv_has_one_line_ending(run):
+    data = (run / "metrics.csv").read_bytes()
+    assert b"\r" not in data and data.count(b"\n") == 3  # the header and the rows at 20 and 40 steps
+
+
+def test_evaluate_loads_the_newest_checkpoint_when_the_one_found_was_pruned(run, monkeypatch):
+    import shutil
+
+    from swarmtrack.train import checkpoint as checkpoint_module
+    from swarmtrack.train import load_trained_policy
+
+    real = checkpoint_module.latest_checkpoint
+    found = iter([run / "checkpoints" / "step_000000020"])
+    gone = run / "checkpoints" / "step_000000020"
+    shutil.rmtree(gone, ignore_errors=True)  # pruned by the training process after it was found
+    monkeypatch.setattr(checkpoint_module, "latest_checkpoint", lambda d: next(found, None) or real(d))
+    spec, policy = load_trained_policy(run)
+    assert spec.algo == "fmasac" and policy is not None
 
 
 def test_corrupted_run_folders_are_one_line_and_exit_2(run, capsys):

@@ -257,7 +257,7 @@ def test_resume_with_steps_extends_a_finished_run_and_never_cuts_one_back(tmp_pa
     last = json.loads((out / "resumes.jsonl").read_text().splitlines()[-1])
     assert (last["env_steps"], last["total_steps"]) == (40, 80)
     assert main(["train", "--resume", str(out), "--set", "gamma=0.9"]) == 2
-    assert "give no --algo or --set" in capsys.readouterr().err
+    assert "give no --algo, --set or --init-from" in capsys.readouterr().err
 
 
 def tb_steps(run_dir: Path) -> dict[str, list[int]]:

@@ -67,6 +67,20 @@ def test_unknown_scenario(make, scenario):
 
 
 @factory
+@pytest.mark.parametrize("scenario", [None, 3, ["3v3"]])
+def test_a_scenario_that_is_not_a_name_or_config(make, scenario):
+    with pytest.raises(ValueError, match="must be a preset name"):
+        make(scenario)
+
+
+def test_step_without_actions_is_a_value_error():
+    env = vector_env("3v3")
+    env.reset()
+    with pytest.raises(ValueError, match="actions must have shape"):
+        env.step(None)
+
+
+@factory
 def test_valid_edge_parameters_accepted(make):
     env = make(spawn_fraction=1.0, n_uavs=1, n_targets=1, n_actions=2, target_max_turn_rate=0.0,
                episode_limit=1, success_steps=0, obs_range=1e-3)

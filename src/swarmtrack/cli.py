@@ -109,9 +109,9 @@ def cmd_evaluate(args) -> int:
             old = {}
         planned = {"episodes": args.episodes, "seed": seed, "deterministic": not args.stochastic,
                    "scenario": scenario, "overrides": dict(overrides)}  # checked before the episodes run
-        if any(old.get(k) != v for k, v in planned.items()):
+        if any(old.get(k) != v for k, v in planned.items()) and not args.force:
             raise UsageError(f"{default} holds another evaluation ({old.get('episodes')} episodes, seed "
-                             f"{old.get('seed')}); give --out to write this one elsewhere")
+                             f"{old.get('seed')}); give --out to write this one elsewhere, or --force to replace it")
     result, metrics = evaluate_metrics(policy, cfg, scenario=scenario, overrides=overrides, policy_name=name,
                                        episodes=args.episodes, seed=seed, deterministic=not args.stochastic,
                                        progress=sys.stderr.isatty())
@@ -160,9 +160,11 @@ def cmd_train(args) -> int:
         if args.algo or args.overrides or args.init_from:
             raise UsageError("--resume continues a run as configured; give no --algo, --set or --init-from with it "
                              "(--steps N extends it to N steps)")
-        run = Run.resume(Path(args.resume), total_steps=args.steps)
+        run = Run.resume(Path(args.resume), total_steps=args.steps, allow_inexact=args.allow_inexact)
         print(f"resuming {args.resume} at {run.env_steps} of {run.spec.train.total_steps} steps", file=sys.stderr)
     else:
+        if args.allow_inexact:
+            raise UsageError("--allow-inexact applies to --resume")
         seed = 0 if args.seed is None else args.seed
         if args.init_from:
             from .train.finetune import fine_tune_spec
@@ -298,6 +300,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="environment steps (default 1,005,000); with --resume, extends the run to this many")
     p.add_argument("--out", default=None, help="run folder (default runs/ALGO_SCENARIO_seedN)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue this run from its last checkpoint")
+    p.add_argument("--allow-inexact", action="store_true",
+                   help="with --resume: continue even if the checkpoint lost its replay buffer (recorded in "
+                        "resumes.jsonl)")
     p.add_argument("--init-from", default=None, metavar="RUN_DIR",
                    help="fine-tune: a new run starting from this run's latest weights (or from RUN_DIR/checkpoints/"
                         "step_N), with its learner and settings; --scenario and --set change them")
@@ -311,6 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=100, help="held-out episodes (default 100)")
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
     p.add_argument("--out", default=None, help="eval.json path (default RUN_DIR/eval.json, or ./eval.json)")
+    p.add_argument("--force", action="store_true",
+                   help="replace RUN_DIR/eval.json even if it holds an evaluation of other episodes or settings")
     p.add_argument("--violins", default=None, metavar="FILE.png",
                    help="also draw the paper's figure 9 (distance violins, success per UAV) of these episodes")
     p.set_defaults(func=cmd_evaluate)
@@ -374,11 +381,31 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# verb -> its options that name a file to write (not a folder)
+FILE_OPTIONS = {"evaluate": ("out", "violins"), "render": ("out",), "bench": ("out",)}
+
+
+def check_paths(args: argparse.Namespace) -> None:
+    """Refuse an empty name (which would fall back to a default or mean the current folder) and a file
+    option ending in a slash (which would write a file named like the folder)."""
+    import os
+
+    for name, value in vars(args).items():
+        if value == "":
+            label = "RUN_DIR" if name == "run_dir" else "--" + name.replace("_", "-")
+            raise UsageError(f"{label} is empty; give a name (or leave the option out for its default)")
+    for name in FILE_OPTIONS.get(args.verb, ()):
+        value = getattr(args, name, None)
+        if value and value.endswith(("/", os.sep)):
+            raise UsageError(f"--{name} {value!r} names a folder; give a file name")
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
         args = build_parser().parse_args(argv)
         args.argv = argv
+        check_paths(args)
         return args.func(args)
     except BrokenPipeError:  # the reader left (`swarmtrack config | head`): stop quietly
         import os

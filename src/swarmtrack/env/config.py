@@ -175,6 +175,8 @@ def make_config(base: str | EnvConfig = "3v3", **overrides: Any) -> EnvConfig:
         if base not in SCENARIOS:
             raise ValueError(f"unknown scenario {base!r}; known: {', '.join(SCENARIOS)}")
         base = SCENARIOS[base]
+    elif not isinstance(base, EnvConfig):
+        raise ValueError(f"the scenario must be a preset name ({', '.join(SCENARIOS)}) or an EnvConfig, got {base!r}")
     unknown = sorted(set(overrides) - set(PARAMETERS))
     if unknown:
         raise ValueError(f"unknown environment parameter {unknown[0]!r}; known: {', '.join(PARAMETERS)}")

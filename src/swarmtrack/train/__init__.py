@@ -22,7 +22,15 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
     ckpt = latest_checkpoint(run_dir) if checkpoint is None else checkpoint
     if ckpt is None:
         raise ValueError(f"{run_dir} has no checkpoint yet")
-    state = load_state(ckpt)
+    try:
+        state = load_state(ckpt)
+    except ValueError:
+        # a run still training prunes old checkpoints: the one found may have gone since, and a newer one
+        # is the latest now
+        newer = latest_checkpoint(run_dir) if checkpoint is None and not ckpt.exists() else None
+        if newer is None:
+            raise
+        ckpt, state = newer, load_state(newer)
     learner = make_learner(spec, env)
     # another swarm size: the actor alone (the critics' centralised inputs are sized by n and m)
     actor_only = env is not None and not same_sizes(spec.env_config, env)

@@ -45,13 +45,21 @@ def save_checkpoint(run_dir: Path, env_steps: int, state: dict[str, Any], buffer
     tmp = root / f".{final.name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
-    with open(tmp / STATE_FILE, "wb") as f:
-        torch.save(state, f)
-        f.flush()
-        os.fsync(f.fileno())
-    if buffer is not None:
-        buffer.save(tmp / BUFFER_FILE)
-    _fsync_dir(tmp)
+    target = tmp / STATE_FILE
+    try:
+        with open(target, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        if buffer is not None:
+            target = tmp / BUFFER_FILE
+            buffer.save(target)
+        _fsync_dir(tmp)
+    except (OSError, RuntimeError) as exc:  # a full disk shows as either (torch: "unexpected pos")
+        shutil.rmtree(tmp, ignore_errors=True)  # the last complete checkpoint stays the latest
+        reason = getattr(exc, "strerror", None) or str(exc).splitlines()[0]
+        raise OSError(f"cannot write checkpoint {final} ({target.name}: {reason}); the last complete "
+                      "checkpoint is kept, resume from it once there is room") from None
     if final.exists():  # the same step saved again (e.g. at the end): replace it whole
         shutil.rmtree(final)
     os.replace(tmp, final)

@@ -72,14 +72,14 @@ class RunLogger:
                     raise ValueError(f"{self.path} has a row whose env_steps is not a number; move it aside "
                                      "to resume") from None
         buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore")
+        writer = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
         atomic_write_bytes(self.path, buf.getvalue().encode())
 
     def row(self, values: dict[str, Any]) -> None:
         with open_append(self.path, newline="") as f:
-            csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore").writerow(
+            csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n").writerow(
                 {k: ("" if v is None or (isinstance(v, float) and math.isnan(v)) else v) for k, v in values.items()})
             f.flush()
         self.scalars(values, int(values["env_steps"]))

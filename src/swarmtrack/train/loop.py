@@ -298,6 +298,8 @@ class Run:
         self.next_eval = tc.eval_interval
         self.next_checkpoint = tc.checkpoint_interval
         self.lock = None  # RUN_DIR/.lock, held while this process trains the folder
+        self.allow_inexact = False  # resume even though the checkpoint's replay buffer is lost
+        self.inexact: str | None = None  # why this resume does not continue exactly, if it does not
 
     # ------------------------------------------------------------------ create / resume
     @classmethod
@@ -326,15 +328,17 @@ class Run:
         return run
 
     @classmethod
-    def resume(cls, run_dir: Path, total_steps: int | None = None) -> Run:
+    def resume(cls, run_dir: Path, total_steps: int | None = None, allow_inexact: bool = False) -> Run:
         """Continue a run from its latest checkpoint; ``total_steps`` extends it (or sets a new end not
-        below the steps already done), which config.yaml and resumes.jsonl then record."""
+        below the steps already done), which config.yaml and resumes.jsonl then record. A checkpoint
+        that has lost its replay buffer is refused unless ``allow_inexact``: the run would continue
+        with an empty buffer, not as the uninterrupted run would (resumes.jsonl then says so)."""
         spec = RunSpec.load(run_dir)
         lock = lock_run_dir(run_dir)
         if total_steps is not None and total_steps != spec.train.total_steps:
             spec = cls.extend(run_dir, spec, total_steps)
         run = cls(run_dir, spec)
-        run.lock = lock
+        run.lock, run.allow_inexact = lock, allow_inexact
         ckpt = latest_checkpoint(run_dir)
         if ckpt is None:  # killed before the first checkpoint: start over in the same folder
             run.start_from_source()
@@ -392,6 +396,8 @@ class Run:
         line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "env_steps": self.env_steps, "total_steps": self.spec.train.total_steps,
                 "commit": provenance()["commit"]}
+        if self.inexact:
+            line["inexact"] = self.inexact
         with open_append(self.dir / RESUMES_FILE) as f:
             f.write(json.dumps(line) + "\n")
 
@@ -426,7 +432,12 @@ class Run:
         elif self.learner.off_policy and self.env_steps < self.spec.train.total_steps:
             import sys
 
+            if s["buffer_saved"] and not self.allow_inexact:
+                raise ValueError(f"{ckpt} has lost its replay buffer ({BUFFER_FILE}): the run would continue with an "
+                                 "empty one, not as the uninterrupted run would; give --allow-inexact to resume so "
+                                 "anyway (resumes.jsonl records it)")
             why = "was saved without it (save_buffer=false)" if not s["buffer_saved"] else f"has lost {BUFFER_FILE}"
+            self.inexact = f"empty replay buffer: the checkpoint {why}"
             print(f"warning: {ckpt} {why}: training continues with an empty replay buffer, so not exactly as an "
                   "uninterrupted run would", file=sys.stderr)
 

@@ -90,3 +90,30 @@ def test_metrics_average_over_the_working_uavs():
     m = run_episodes(make_policy("tracker", cfg), cfg, episodes=20)
     assert np.isfinite(m.mean_uav_target_distance) and np.isnan(m.mean_uav_uav_distance)
     assert (m.uav_tracking_steps[:, 1:] == 0).all() and m.success_rate <= 1 / 3
+
+
+def test_evasive_targets_see_a_failed_uav_where_it_stays():
+    # UAV 1 has failed 10 m behind the target, pointing at it; had it flown on (v dt = 60 m) it would be
+    # in front of it, and the target would turn round. Where it really is, the target flees straight on.
+    cfg = make_config("3v3", n_uavs=2, n_targets=1, target_motion="evasive", failure_step=0, failed_uavs=1)
+    assert cfg.uav_speed * cfg.dt > 10 + cfg.target_speed * cfg.dt
+    env = VectorTrackingEnv(cfg, num_envs=1)
+    env.reset(options={"uav_xy": [[100.0, 100.0], [990.0, 1000.0]], "uav_heading": [0.0, 0.0],
+                       "target_xy": [[1000.0, 1000.0]], "target_heading": [0.0]})
+    env.step(np.full((1, 2), 2))
+    assert env.snapshot()["uav_xy"][0, 1].tolist() == [990.0, 1000.0]
+    assert abs(env.snapshot()["target_heading"][0, 0]) < 1e-12
+
+
+def test_lost_messages_are_drawn_once_per_step_however_often_one_observes():
+    cfg = make_config("3v3", message_loss=0.5)
+    plain, watched = VectorTrackingEnv(cfg, num_envs=4, seed=3), VectorTrackingEnv(cfg, num_envs=4, seed=3)
+    plain.reset()
+    first, _ = watched.reset()
+    np.testing.assert_array_equal(watched.observe(), first)  # the same messages lost at this step
+    actions = np.full((4, 3), 2)
+    for _ in range(5):
+        a, *_ = plain.step(actions)
+        b, *_ = watched.step(actions)
+        np.testing.assert_array_equal(watched.observe(), b)
+        np.testing.assert_array_equal(a, b)  # extra looks change nothing later

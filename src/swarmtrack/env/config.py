@@ -92,6 +92,9 @@ _FLOAT_FIELDS = {f.name for f in fields(EnvConfig) if f.type in ("float", float)
 PARAMETERS = tuple(f.name for f in fields(EnvConfig))
 
 
+MAX_MAGNITUDE = 1e12  # the largest size any real-valued parameter may have
+
+
 def _coerce(name: str, value: Any) -> Any:
     """Accept ints for float parameters, and integral floats (e.g. 3.0 from YAML) for int ones."""
     if isinstance(value, (bool, np.bool_)):
@@ -117,6 +120,8 @@ def validate(cfg: EnvConfig) -> None:
             raise ValueError(f"{name} must be a number, got {value!r}")
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
+        if abs(value) > MAX_MAGNITUDE:  # squares and products of such values overflow float32 observations
+            raise ValueError(f"{name} must be at most {MAX_MAGNITUDE:g} in size, got {value!r}")
     positive = ("map_size", "obs_range", "comm_range", "safe_distance", "uav_speed", "target_speed",
                 "max_turn_rate", "dt", "boundary_scale")
     for name in positive:

@@ -85,6 +85,7 @@ class VectorTrackingEnv:
         self.target_xy = np.zeros((B, m, 2))
         self.target_heading = np.zeros((B, m))
         self.kappa = np.zeros(B)
+        self._observed: tuple[int, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ seeding
     def _seed(self, seed: int) -> None:
@@ -118,6 +119,7 @@ class VectorTrackingEnv:
         self.kappa = given.get("kappa", np.zeros(self.num_envs))
         self.t = 0
         self._needs_reset = False
+        self._observed = None  # this step's observation, once drawn (lost messages)
         if self.config.message_loss > 0:  # one stream per env and episode, like every other draw
             self._loss_rngs = [np.random.default_rng([int(k), 0x6D5]) for k in np.atleast_1d(self._episode_keys)]
         return self.observe(), {"t": 0}
@@ -136,6 +138,8 @@ class VectorTrackingEnv:
         for name, value in options.items():
             if value is None:
                 continue
+            if np.iscomplexobj(value):  # a float conversion would drop the imaginary part with a warning
+                raise ValueError(f"reset option {name} must be real, got a complex value")
             try:
                 arr = np.asarray(value, dtype=np.float64)
             except (TypeError, ValueError):
@@ -163,18 +167,13 @@ class VectorTrackingEnv:
         if self._needs_reset:
             raise EpisodeOverError("the episode is over (or was never started): call reset() first")
         actions = self._check_actions(actions)
-        B, n = self.num_envs, self.n_uavs
-        alive = self.alive
-        if alive < n:  # the failed UAVs stay where they are
-            frozen = (self.uav_xy[:, alive:].copy(), self.uav_heading[:, alive:].copy())
+        B = self.num_envs
+        # the failed UAVs (the last n - alive) stay where they are, and evasive targets see them there
         bad = K.step_dynamics(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy,
-                              self.target_heading, actions, self._episode_keys, self.t, self._p)
+                              self.target_heading, actions, self._episode_keys, self.t, self._p, self.alive)
         if bad >= 0:
             raise ValueError(f"actions must be in [0, {self.n_actions}), got {actions[bad].tolist()} "
                              f"in env {bad}")
-        if alive < n:
-            self.uav_xy[:, alive:], self.uav_heading[:, alive:] = frozen
-            self.last_rate[:, alive:] = 0.0
         self.t += 1
         reward, info = self._rewards(self.alive)
         info["tracked"] = info["tracking"] > 0.0
@@ -217,6 +216,8 @@ class VectorTrackingEnv:
     # ------------------------------------------------------------------ views
     def observe(self) -> np.ndarray:
         """Observations of the current state: float32 [B, n, obs_dim] (layout in observations.py)."""
+        if self.config.message_loss > 0 and self._observed is not None and self._observed[0] == self.t:
+            return self._observed[1].copy()  # which messages are lost is drawn once per step
         obs = np.empty((self.num_envs, self.n_uavs, self.obs_dim), dtype=np.float32)
         alive = self.alive
         if alive == self.n_uavs:
@@ -234,6 +235,7 @@ class VectorTrackingEnv:
             slots = obs[:, :, lay.uav_start :].reshape(self.num_envs, self.n_uavs, self.n_uavs - 1, -1)
             lost = np.stack([rng.random((self.n_uavs, self.n_uavs - 1)) for rng in self._loss_rngs])
             slots[lost < self.config.message_loss] = 0.0
+            self._observed = (self.t, obs.copy())
         return obs
 
     def state(self) -> np.ndarray:
@@ -289,10 +291,16 @@ def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, n
                          f"{target_xy.shape}")
     B, n, m = uav_xy.shape[0], uav_xy.shape[1], target_xy.shape[1]
     _check_state(B, uav_xy=(uav_xy, (n, 2)), target_xy=(target_xy, (m, 2)))
+    try:
+        kappa = np.broadcast_to(np.asarray(kappa, dtype=np.float64), (B,)).copy()
+    except (TypeError, ValueError):
+        raise ValueError(f"kappa must be a number or one per episode ({B}), got {kappa!r}") from None
+    if not np.all((kappa >= 0) & (kappa <= 1)):  # NaN fails both
+        raise ValueError(f"kappa must be in [0, 1], got {kappa.tolist() if B < 8 else kappa}")
     out = {name: np.empty((B, n)) for name in ("tracking", "collision", "boundary", "nearest_target_distance",
                                                "nearest_uav_distance")}
     out.update(ser=np.empty(B), reward=np.empty(B), target_tracked=np.empty((B, m), dtype=np.bool_))
-    K.rewards(uav_xy, target_xy, np.broadcast_to(np.asarray(kappa, dtype=np.float64), (B,)).copy(), _params(cfg),
+    K.rewards(uav_xy, target_xy, kappa, _params(cfg),
               out["tracking"], out["collision"], out["boundary"], out["ser"], out["reward"],
               out["nearest_target_distance"], out["nearest_uav_distance"], out["target_tracked"])
     return out

@@ -123,8 +123,11 @@ def heading_rate(action, n_actions, max_turn_rate):
 
 
 @njit(cache=True)
-def step_dynamics(uav_xy, uav_heading, last_rate, target_xy, target_heading, actions, ep_key, t, p):
-    """Spec steps 1-3 for every env, in place. Returns the index of a bad action row, or -1."""
+def step_dynamics(uav_xy, uav_heading, last_rate, target_xy, target_heading, actions, ep_key, t, p, moving):
+    """Spec steps 1-3 for every env, in place. Returns the index of a bad action row, or -1.
+
+    Only the first ``moving`` UAVs move; the others (failed) stay where they are, straight (rate 0),
+    and evasive targets see them there."""
     B, n = actions.shape
     m = target_xy.shape[1]
     L, v, dt = p[P_MAP], p[P_V], p[P_DT]
@@ -138,6 +141,9 @@ def step_dynamics(uav_xy, uav_heading, last_rate, target_xy, target_heading, act
     for b in range(B):
         # 1-2. UAVs move with the heading they had before this action, then turn.
         for i in range(n):
+            if i >= moving:
+                last_rate[b, i] = 0.0
+                continue
             phi = uav_heading[b, i]
             rate = heading_rate(actions[b, i], n_actions, p[P_AMAX])
             uav_xy[b, i, 0] = clip(uav_xy[b, i, 0] + v * math.cos(phi) * dt, 0.0, L)

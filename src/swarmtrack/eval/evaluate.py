@@ -22,11 +22,16 @@ def _world(env: VectorTrackingEnv, policy: Policy) -> dict[str, Any] | None:
     return env.snapshot() if getattr(policy, "privileged", False) else None
 
 
+MAX_EPISODES = 100_000
+
+
 def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int = EVAL_SEED,
                  progress: bool = False) -> EpisodeMetrics:
     """`episodes` evaluation episodes stepped together in one batch; their metrics."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if episodes > MAX_EPISODES:  # one batch: every episode's state and per-step traces are held at once
+        raise ValueError(f"episodes must be at most {MAX_EPISODES:,} (they run as one batch), got {episodes:,}")
     env = VectorTrackingEnv(cfg, num_envs=int(episodes), seed=seed, seed_domain="eval")
     obs, _ = env.reset()
     policy.reset(env.num_envs)

@@ -152,6 +152,8 @@ class RunSpec:
                              f"{', '.join(unread)}")
         algo_cfg = build(entry.config, {**entry.overrides, **(learner_settings or {}), **over.algo})
         train_values = {**entry.train_overrides, **over.train}
+        if total_steps is not None and "total_steps" in over.train:
+            raise ValueError("the budget is given twice (--steps and total_steps); give one of them")
         if total_steps is not None:
             train_values["total_steps"] = total_steps
         train_cfg = build(TrainConfig, train_values)
@@ -170,12 +172,29 @@ class RunSpec:
         try:
             record = yaml.safe_load(path.read_text())
             entry = algo_entry(record["algo"])
+            check_record(path, record, entry.config)
             return cls(record["algo"], record["scenario"], int(record["seed"]), dict(record["env_overrides"] or {}),
                        build(entry.config, _with_legacy(entry.config, record["algo_config"], LEGACY_ALGO_SETTINGS)),
                        build(TrainConfig, _with_legacy(TrainConfig, record["train"], LEGACY_TRAIN_SETTINGS)),
                        record.get("init_from"))
         except (KeyError, TypeError, yaml.YAMLError) as exc:
             raise ValueError(f"{path}: not a valid run config ({exc})") from None
+
+
+CONFIG_SECTIONS = frozenset({"algo", "scenario", "seed", "env_overrides", "env", "algo_config", "train", "provenance",
+                             "init_from"})
+
+
+def check_record(path: Path, record: dict[str, Any], algo_config: type) -> None:
+    """Refuse a config.yaml with keys no run writes (a typo, or an edit that would be silently ignored)."""
+    for section, known in ((None, CONFIG_SECTIONS), ("algo_config", {f.name for f in dataclasses.fields(algo_config)}),
+                           ("train", {f.name for f in dataclasses.fields(TrainConfig)})):
+        values = record if section is None else record[section]
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            where = "at the top" if section is None else f"in {section}"
+            raise ValueError(f"{path}: unknown key {unknown[0]!r} {where}; a run's config.yaml holds only what "
+                             "the run was started with")
 
 
 def _with_legacy(config_type: type, saved: dict[str, Any], legacy: dict[str, Any]) -> dict[str, Any]:
@@ -310,18 +329,28 @@ class Run:
         stale = [name for name in ("metrics.csv", "resumes.jsonl", "tb") if (run_dir / name).exists()]
         if stale:
             raise ValueError(f"{run_dir} holds {', '.join(stale)} of some other run; give an empty or new folder")
+        existed = run_dir.exists()
         run_dir.mkdir(parents=True, exist_ok=True)
+        had_lock = (run_dir / LOCK_FILE).exists()
         lock = lock_run_dir(run_dir)
         if (run_dir / "config.yaml").exists():  # another process created it between the check and the lock
             raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
-        try:  # build everything before config.yaml is written: a failed start leaves no run to block a retry
+
+        def abandon() -> None:  # a failed start leaves nothing behind: no run to block a retry, no folder
+            lock.close()
+            if not had_lock:
+                (run_dir / LOCK_FILE).unlink(missing_ok=True)
+            if not existed and not any(run_dir.iterdir()):
+                run_dir.rmdir()
+
+        try:  # build everything before config.yaml is written
             run = cls(run_dir, spec)
             run.start_from_source()
         except (MemoryError, RuntimeError, OverflowError) as exc:
-            lock.close()
+            abandon()
             raise ValueError(f"cannot start a run with these settings: {str(exc).splitlines()[0]}") from None
         except ValueError:
-            lock.close()
+            abandon()
             raise
         atomic_write_bytes(run_dir / "config.yaml", run.spec.to_yaml().encode())
         run.lock, run.logger = lock, RunLogger(run_dir)
@@ -335,24 +364,27 @@ class Run:
         with an empty buffer, not as the uninterrupted run would (resumes.jsonl then says so)."""
         spec = RunSpec.load(run_dir)
         lock = lock_run_dir(run_dir)
-        if total_steps is not None and total_steps != spec.train.total_steps:
-            spec = cls.extend(run_dir, spec, total_steps)
+        check_writable(Path(run_dir) / RESUMES_FILE)  # before anything is written, as every file below
+        extend = total_steps is not None and total_steps != spec.train.total_steps
+        if extend:  # checked now, written only once the checkpoint and logs have loaded
+            spec = cls.extended(run_dir, spec, total_steps)
         run = cls(run_dir, spec)
         run.lock, run.allow_inexact = lock, allow_inexact
         ckpt = latest_checkpoint(run_dir)
         if ckpt is None:  # killed before the first checkpoint: start over in the same folder
             run.start_from_source()
-            run.logger = RunLogger(run_dir, resume_steps=0)
-            return run
-        run.load(ckpt)
+        else:
+            run.load(ckpt)
         run.logger = RunLogger(run_dir, resume_steps=run.env_steps)
-        run.record_resume()
+        if extend:
+            cls.write_total_steps(run_dir, total_steps)
+        if ckpt is not None:
+            run.record_resume()
         return run
 
     @staticmethod
-    def extend(run_dir: Path, spec: RunSpec, total_steps: int) -> RunSpec:
-        """Set the run's end to ``total_steps`` in config.yaml (only that value changes; the file keeps the
-        commit that started the run)."""
+    def extended(run_dir: Path, spec: RunSpec, total_steps: int) -> RunSpec:
+        """The spec with its end at ``total_steps``, which must not be below the steps already done."""
         if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < 1:
             raise ValueError(f"--steps must be a positive integer, got {total_steps!r}")
         ckpt = latest_checkpoint(run_dir)
@@ -360,11 +392,16 @@ class Run:
         if total_steps < done:
             raise ValueError(f"{run_dir} has already trained {done} steps; --steps {total_steps} would end it before "
                              "that (a run is extended, never cut back)")
+        return dataclasses.replace(spec, train=dataclasses.replace(spec.train, total_steps=total_steps))
+
+    @staticmethod
+    def write_total_steps(run_dir: Path, total_steps: int) -> None:
+        """Set the run's end in config.yaml (only that value changes; the file keeps the commit that
+        started the run)."""
         path = Path(run_dir) / "config.yaml"
         record = yaml.safe_load(path.read_text())
         record["train"]["total_steps"] = total_steps
         atomic_write_bytes(path, yaml.safe_dump(record, sort_keys=False).encode())
-        return dataclasses.replace(spec, train=dataclasses.replace(spec.train, total_steps=total_steps))
 
     def start_from_source(self) -> None:
         """A fine-tuned run's starting weights (finetune.py); which networks were copied goes into the

@@ -1,4 +1,4 @@
-"""Each equation of shared/spec/environment.md against numbers worked out by hand (in the comments)."""
+"""Each equation of the environment model (docs/model.md) against numbers worked out by hand (in the comments)."""
 
 from __future__ import annotations
 
@@ -277,8 +277,8 @@ def test_global_state_holds_every_uav_and_target():
     assert env.state()[0, -1] == pytest.approx(0.01)  # t / T
 
 
-# ---------------------------------------------------------------- the spec's golden episodes
-# A copy of shared/spec/golden_steps.json (expected states and reward parts computed from the spec).
+# ---------------------------------------------------------------- golden episodes
+# Expected states and reward parts of whole episodes, computed step by step from the model (docs/model.md).
 GOLDEN = Path(__file__).resolve().parent / "data" / "golden_steps.json"
 
 

@@ -1,4 +1,4 @@
-"""FMASAC's losses against brute force (the tests listed in shared/spec/algorithms.md)."""
+"""FMASAC's losses against brute force (docs/algorithms.md)."""
 
 from __future__ import annotations
 

@@ -18,7 +18,7 @@ IDS = ["3v3", "1v1", "5v5"]
 pytestmark = pytest.mark.filterwarnings("ignore:ignoring unknown reset options:UserWarning")
 
 
-def test_parallel_env_is_exported():  # spec/interface.md
+def test_parallel_env_is_exported():  # docs/environment.md
     assert "parallel_env" in swarmtrack.env.__all__
     assert swarmtrack.env.parallel_env is parallel_env
 

@@ -1,7 +1,7 @@
 """Property tests of the batched core over many random states and action sequences.
 
-The invariants come from shared/spec/environment.md: positions stay on the map, headings in [-pi, pi),
-every reward part within the range the spec derives for it, the team reward is
+The invariants come from the environment model (docs/model.md): positions stay on the map, headings in [-pi, pi),
+every reward part within the range the model derives for it, the team reward is
 sum_i(tracking + collision + boundary) + kappa * ser, episodes are reproducible from the seed and do
 not depend on the batch size, and nothing outside a UAV's sensing / communication range reaches its
 observation.
@@ -68,7 +68,7 @@ def _boundary_floor(size: float, scale: float = 1000.0) -> float:
 
 
 def _reference_parts(uav_xy, target_xy, cfg):
-    """The spec's step-5 reward parts from positions, in plain numpy (one env)."""
+    """The model's step-5 reward parts from positions, in plain numpy (one env)."""
     n = uav_xy.shape[0]
     d_ut = np.linalg.norm(uav_xy[:, None, :] - target_xy[None, :, :], axis=-1)
     r = np.where(d_ut <= cfg.obs_range, (cfg.obs_range - d_ut) / cfg.obs_range + 1.0, 0.0)

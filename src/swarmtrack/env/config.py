@@ -1,7 +1,7 @@
 """Environment parameters, the paper's scenario presets, and their validation.
 
-Defaults are the paper's Tables 3 and 4 (Yue et al., Drones 2023, 7(3):150) as fixed in
-``shared/spec/environment.md``; the comments say where the paper is silent and the value is ours.
+Defaults are the paper's Tables 3 and 4 (Yue et al., Drones 2023, 7(3):150) as the
+project reads them (``docs/model.md``, which restores the signs the published text lost); the comments say where the paper is silent and the value is ours.
 """
 
 from __future__ import annotations
@@ -163,7 +163,7 @@ def _preset(n: int, map_size: float, spawn_fraction: float = 0.25) -> EnvConfig:
 
 # The paper's Table 5 scenarios. The plain presets start everything in the central quarter-side square
 # (the reading under which the paper's figures 7a and 8a are possible); the -uniform twins spawn over
-# the whole map, the other reading of "initialized randomly". See shared/spec/environment.md.
+# the whole map, the other reading of "initialized randomly". See docs/model.md (presets).
 SCENARIOS: dict[str, EnvConfig] = {
     "3v3": _preset(3, 2000.0),
     "5v5": _preset(5, 5000.0),

@@ -2,7 +2,7 @@
 
 Every function here is plain loops over envs, UAVs and targets compiled by numba, so that one call
 steps the whole batch with no Python-level loop. The equations are those of
-``shared/spec/environment.md`` and each carries the spec's step number. Arrays are batch-first:
+``docs/model.md`` (the environment model) and each carries its step number there. Arrays are batch-first:
 ``[B, n]`` for UAVs, ``[B, m]`` for targets. State arrays are float64 and updated in place.
 
 Randomness is counter-based (splitmix64 finalisers over (episode key, stream, step, lane)), so env b's

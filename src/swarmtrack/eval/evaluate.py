@@ -68,7 +68,7 @@ def record_episode(policy: Policy, cfg: EnvConfig, seed: int = EVAL_SEED) -> lis
 def evaluate(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides: dict[str, Any], policy_name: str,
              episodes: int = 100, seed: int = EVAL_SEED, deterministic: bool = True,
              progress: bool = False) -> dict[str, Any]:
-    """The eval.json record of shared/spec/interface.md for `episodes` fresh episodes."""
+    """The eval.json record (docs/formats.md) for `episodes` fresh episodes."""
     return evaluate_metrics(policy, cfg, scenario=scenario, overrides=overrides, policy_name=policy_name,
                             episodes=episodes, seed=seed, deterministic=deterministic, progress=progress)[0]
 

@@ -34,7 +34,7 @@ PAPER_TABLE5: dict[str, dict[str, tuple[float, float, float, float]]] = {
 }
 TABLE5_COLUMNS = ("scenario", "algo", "seeds", "env_steps", "mean_return", "return_std", "tracked_targets",
                   "success_rate", "success_ci95_low", "success_ci95_high", "reachability_bound",
-                  # beyond the spec's columns: robust and interval statistics, and what made the row
+                  # beyond the paper's columns (docs/formats.md): robust and interval statistics, and what made the row
                   "success_iqm", "mean_return_iqm", "return_ci95_low", "return_ci95_high", "seed_list",
                   "profile", "profile_steps", "train_minutes_per_run", "commit",
                   "state")  # 'finished', or 'in progress': no seed finished, running ones at their latest checkpoint

@@ -1,7 +1,8 @@
 """Environment parameters, the paper's scenario presets, and their validation.
 
-Defaults are the paper's Tables 3 and 4 (Yue et al., Drones 2023, 7(3):150) as the
-project reads them (``docs/model.md``, which restores the signs the published text lost); the comments say where the paper is silent and the value is ours.
+Defaults are the paper's Tables 3 and 4 (Yue et al., Drones 2023, 7(3):150) as the project reads
+them (``docs/model.md``, which restores the signs the published text lost); the comments say where
+the paper is silent and the value is ours.
 """
 
 from __future__ import annotations

@@ -64,12 +64,30 @@ def test_actor_step_leaves_the_critic_unchanged_and_critic_step_the_actor():
     batch = random_batch()
     x = learner.inputs(batch)
     actor = params(learner.actor)
-    _, _, hist = learner.critic_step(batch, learner.targets(x, batch))
+    learner.critic_step(batch, learner.targets(x, batch))
     assert all(torch.equal(a, b) for a, b in zip(actor, params(learner.actor), strict=True))
     critic = params(learner.critic)
-    learner.actor_step(x, hist)
+    learner.actor_step(x, batch, 5)
     assert all(torch.equal(a, b) for a, b in zip(critic, params(learner.critic), strict=True))
     assert not all(torch.equal(a, b) for a, b in zip(actor, params(learner.actor), strict=True))
+
+
+def test_actor_loss_by_hand_against_the_critic_as_its_step_left_it():
+    learner = MASAC(SPEC, MASACConfig(), seed=0)
+    batch = random_batch()
+    x = learner.inputs(batch)
+    learner.critic_step(batch, learner.targets(x, batch))
+    state = learner.generator.get_state()
+    with torch.no_grad():  # eq. 3 with every piece of the critic after its step
+        log_pi = torch.log_softmax(learner.actor(x[:, :5])[0], -1)
+        pi = log_pi.exp()
+        q = learner.critic.values(learner.critic.history(batch["obs"][:, :5]), learner._sample(pi))
+    B, T, n, A = 3, 5, 3, 4
+    expected = sum(float(pi[b, t, i, a]) * (learner.alpha * float(log_pi[b, t, i, a]) - float(q[b, t, i, a]))
+                   for b in range(B) for t in range(T) for i in range(n) for a in range(A)) / (B * T)
+    learner.generator.set_state(state)  # the same sampled actions of the other agents
+    loss, _, _ = learner.actor_step(x, batch, 5)
+    assert abs(float(loss) - expected) < 1e-4
 
 
 def test_same_seed_same_losses_and_checkpoint_round_trip():

@@ -290,3 +290,16 @@ def test_tensorboard_keeps_one_point_per_step_through_a_crash_and_resume(tmp_pat
     noop.train(progress=False)
     noop.close()
     assert sorted((tmp_path / "tb" / "tb").iterdir()) == sorted(events)
+
+
+def test_an_on_policy_run_writes_no_replay_buffer_and_resumes_without_warning(tmp_path, capsys):
+    from swarmtrack.cli import main
+
+    out = tmp_path / "mappo"
+    tiny = ["n_uavs=2", "n_targets=2", "episode_limit=10", "num_envs=2", "hidden_dim=8", "eval_interval=20",
+            "eval_episodes=2", "checkpoint_interval=20"]
+    assert main(["train", "--algo", "mappo", "--steps", "20", "--out", str(out), "--no-progress", "--set", *tiny]) == 0
+    assert list(out.rglob("state.pt")) and not list(out.rglob("buffer.npz"))
+    capsys.readouterr()
+    assert main(["train", "--resume", str(out), "--steps", "40", "--no-progress"]) == 0
+    assert "warning" not in capsys.readouterr().err

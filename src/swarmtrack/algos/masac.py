@@ -101,16 +101,17 @@ class MASAC(SoftActorCritic):
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
         loss = F.mse_loss(q_taken, y)  # eq. 1, averaged over agents and steps
         grad = gradient_step(self.critic_opt, loss, self.critic.parameters(), self.cfg.grad_clip)
-        return loss.detach(), grad, hist.detach()
+        return loss.detach(), grad
 
-    def actor_step(self, x: torch.Tensor, hist: torch.Tensor):
-        """Actor (eq. 3): the others' actions drawn from their current policies, the critic held fixed."""
-        T = hist.shape[1]
+    def actor_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor], T: int):
+        """Actor (eq. 3): the others' actions drawn from their current policies, against the critic as
+        the critic step left it, held fixed (its history features recomputed: the step changed them)."""
         alpha = self.log_alpha.exp().detach()
         logits, _ = self.actor(x[:, :T])
         log_pi = F.log_softmax(logits, -1)
         pi = log_pi.exp()
         with torch.no_grad():
+            hist = self.critic.history(self.features(batch["obs"][:, :T]))
             q = self.critic.values(hist, self._sample(pi.detach()))  # [B, T, n, A]
         loss = (pi * (alpha * log_pi - q)).sum(-1).sum(-1).mean()
         grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)
@@ -119,8 +120,8 @@ class MASAC(SoftActorCritic):
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         x = self.inputs(batch)
         y = self.targets(x, batch)
-        critic_loss, critic_grad, hist = self.critic_step(batch, y)
-        actor_loss, actor_grad, entropy = self.actor_step(x, hist)
+        critic_loss, critic_grad = self.critic_step(batch, y)
+        actor_loss, actor_grad, entropy = self.actor_step(x, batch, y.shape[1])
         alpha_loss = self.alpha_step(entropy)
         self.updates += 1
         return {"losses/critic": float(critic_loss), "losses/actor": float(actor_loss),

@@ -445,7 +445,8 @@ class Run:
                 "next_checkpoint": self.next_checkpoint, "numpy_rng": self.rng.bit_generator.state,
                 "torch_rng": torch.get_rng_state(), "policy_rng": self.policy.generator.get_state(),
                 "env_episode_index": torch.from_numpy(self.env.episode_index.copy()),
-                "buffer_saved": self.spec.train.save_buffer and self.learner.off_policy, "buffer_size": self.buffer.size}
+                "buffer_saved": self.spec.train.save_buffer and self.learner.off_policy,
+                "buffer_size": self.buffer.size}
 
     def load(self, ckpt: Path) -> None:
         s = load_state(ckpt)

@@ -589,5 +589,9 @@ class Run:
                "train_return": float(window[0]), "train_success_rate": float(window[1]),
                **{k: v for k, v in self.last_losses.items() if k in ("alpha", "entropy") or k.startswith("losses/")}}
         self.logger.row(row)
+        # the last update's other statistics (gradient norms, value scales, clip fraction): TensorBoard only
+        diagnostics = {f"update/{k.replace('/', '_')}": v for k, v in self.last_losses.items() if k not in row}
+        if diagnostics:
+            self.logger.scalars(diagnostics, self.env_steps)
         self.last_eval = row
         return row

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import SwarmtrackError
 from .io import atomic_write_json, provenance
 
 EPISODE_STEPS = 100
@@ -256,10 +257,10 @@ def run_bench(seconds: float = 2.0, env_counts: Iterable[int] = (1, 64, 1024, 81
     from .env import make_config
 
     if not (seconds > 0 and math.isfinite(seconds)):
-        raise ValueError(f"seconds must be a positive number, got {seconds!r}")
+        raise SwarmtrackError(f"seconds must be a positive number, got {seconds!r}")
     env_counts = [int(b) for b in env_counts]
     if not env_counts or min(env_counts) < 1:
-        raise ValueError(f"env_counts must be positive integers, got {env_counts!r}")
+        raise SwarmtrackError(f"env_counts must be positive integers, got {env_counts!r}")
     scenarios = list(scenarios)
     agents_of = {s: make_config(s).n_uavs for s in scenarios}
     notes: list[str] = [

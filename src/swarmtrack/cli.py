@@ -8,9 +8,10 @@ from pathlib import Path
 from typing import Any
 
 from .env.config import SCENARIOS, make_config
+from .errors import SwarmtrackError
 
 
-class UsageError(ValueError):
+class UsageError(SwarmtrackError):
     """Bad command-line input: reported as one line with exit status 2."""
 
 
@@ -412,7 +413,8 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except (ValueError, OSError) as exc:  # bad input or an unwritable path: one line, exit 2
+    except (SwarmtrackError, OSError) as exc:  # bad input or an unwritable path: one line, exit 2
+        # (any other exception, a ValueError from a learner's bug included, shows its traceback)
         message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if not message.startswith("swarmtrack"):
             message = f"swarmtrack: error: {message}"

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .errors import SwarmtrackError
 
 
 def check_writable(path: str | os.PathLike) -> None:
@@ -20,7 +21,7 @@ def check_writable(path: str | os.PathLike) -> None:
     replaces nothing but a file of ours (no device, FIFO, socket or directory) and follows no link."""
     path = Path(path)
     if str(path) in ("", ".") or path.name in ("", ".", ".."):
-        raise ValueError(f"{str(path)!r} is not a file name")
+        raise SwarmtrackError(f"{str(path)!r} is not a file name")
     try:
         st = os.lstat(path)
     except FileNotFoundError:
@@ -28,10 +29,10 @@ def check_writable(path: str | os.PathLike) -> None:
     import stat
 
     if stat.S_ISLNK(st.st_mode):
-        raise ValueError(f"{path} is a symbolic link; writes here follow no link (remove it or write elsewhere)")
+        raise SwarmtrackError(f"{path} is a symbolic link; writes here follow no link (remove it or write elsewhere)")
     if not stat.S_ISREG(st.st_mode):
         kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file (a device, FIFO or socket)"
-        raise ValueError(f"{path} is {kind}; refusing to replace it")
+        raise SwarmtrackError(f"{path} is {kind}; refusing to replace it")
 
 
 def open_append(path: str | os.PathLike, newline: str | None = None):

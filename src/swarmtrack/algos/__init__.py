@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..errors import SwarmtrackError
 from .fmasac import FMASAC, FMASACConfig
 from .maddpg import MADDPG, MADDPGConfig
 from .mappo import MAPPO, MAPPOConfig
@@ -60,7 +61,7 @@ ALGOS: dict[str, AlgoEntry] = {
 
 def algo_entry(name: str) -> AlgoEntry:
     if name not in ALGOS:
-        raise ValueError(f"unknown algo {name!r}; known: {', '.join(ALGOS)}")
+        raise SwarmtrackError(f"unknown algo {name!r}; known: {', '.join(ALGOS)}")
     return ALGOS[name]
 
 

@@ -9,9 +9,12 @@ how the training loop must feed it.
 
 from __future__ import annotations
 
+import abc
+import copy
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 import torch
@@ -19,7 +22,8 @@ from torch.nn import functional as F
 
 from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
-from ..nn import EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
+from ..errors import SwarmtrackError
+from ..nn import ActorSet, EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
 from ..nn.features import FRAMES
 
 
@@ -76,7 +80,7 @@ def check_config(cfg: Any, checks: dict[str, bool]) -> None:
     """Raise ValueError naming the first field whose check failed."""
     for name, ok in checks.items():
         if not ok:
-            raise ValueError(f"{name} has an impossible value: {getattr(cfg, name)!r}")
+            raise SwarmtrackError(f"{name} has an impossible value: {getattr(cfg, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -149,19 +153,35 @@ def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, paramete
     return norm
 
 
-class Learner(Protocol):
+class Learner(abc.ABC):
+    """The contract the training loop (train/loop.py) relies on; every learner of the registry implements
+    it, most through `RecurrentLearner` below.
+
+    ``networks`` (name -> module) are what checkpoints save and fine-tuning copies, ``"actor"`` among
+    them; ``off_policy`` says whether ``update`` gets minibatches from a replay buffer of episodes or
+    the episodes just collected."""
+
     name: str
-    off_policy: bool  # trains from a replay buffer of episodes (else from fresh episodes)
-    centralised_critic: bool
+    off_policy: bool = True
+    networks: dict[str, torch.nn.Module]
+    updates: int = 0  # gradient updates made (each learner counts its own)
 
-    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy: ...
+    @abc.abstractmethod
+    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
+        """A decentralised policy acting with the current actor."""
 
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]: ...
+    @abc.abstractmethod
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One update from a batch of whole episodes; named losses and statistics."""
 
-    def on_episodes(self, episodes_done: int) -> None: ...
+    def on_episodes(self, episodes_done: int) -> None:  # noqa: B027 (optional: most learners have none)
+        """Schedules counted in training episodes (target copies); nothing by default."""
 
-    def state_dict(self) -> dict[str, Any]: ...
+    @abc.abstractmethod
+    def state_dict(self) -> dict[str, Any]:
+        """Everything a resume needs: tensors and plain values only."""
 
+    @abc.abstractmethod
     def load_state_dict(self, state: dict[str, Any]) -> None: ...
 
 
@@ -201,3 +221,76 @@ class RecurrentPolicy:
             action = torch.multinomial(probs, 1, generator=self.generator).reshape(logits.shape[:-1])
         self.last_action = action
         return action.numpy()
+
+
+class RecurrentLearner(Learner):
+    """Acting with a recurrent actor, the pymarl-style inputs, and checkpoints of ``networks`` and
+    ``optimizers`` plus whatever ``extra_state`` adds (tensors and plain values only)."""
+
+    optimizers: dict[str, torch.optim.Optimizer]
+
+    def init_actor(self, spec: EnvSpec, cfg: Any) -> EnvSpec:
+        """The featurisation and the recurrent actor(s), built first from the seed; returns the sizes the
+        networks see (``EnvSpec.for_networks``), for the critics built next."""
+        self.spec, self.cfg = spec, cfg
+        self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
+        sizes = spec.for_networks(self.features)
+        self.actor = ActorSet(sizes, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru, sizes.make_encoder(cfg))
+        return sizes
+
+    def init_actor_critic(self, spec: EnvSpec, cfg: Any,
+                          make_critics: Callable[[EnvSpec], dict[str, torch.nn.Module]]) -> None:
+        """The recurrent actor(s), then the critic networks ``make_critics()`` builds (all trained by one
+        optimiser; built after the actor, so a seed gives the same weights as before this helper) from
+        the sizes the networks see (``EnvSpec.for_networks``), a
+        frozen target copy of each, and the two Adam optimisers. Call after torch.manual_seed(seed)."""
+        sizes = self.init_actor(spec, cfg)
+        critics = make_critics(sizes)
+        self.networks = {"actor": self.actor, **critics}
+        for name, net in list(self.networks.items()):
+            self.networks[f"target_{name}"] = copy.deepcopy(net).requires_grad_(False)
+            setattr(self, name, net)
+            setattr(self, f"target_{name}", self.networks[f"target_{name}"])
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam([p for net in critics.values() for p in net.parameters()],
+                                           lr=cfg.critic_lr)
+        self.optimizers = {"actor": self.actor_opt, "critic": self.critic_opt}
+
+    def policy(self, deterministic: bool, seed: int = 0) -> RecurrentPolicy:
+        return RecurrentPolicy(self.actor, self.spec, deterministic, self.features, seed, name=self.name)
+
+    def inputs(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """Agent inputs [B, T+1, n, in]: featurised obs, last action (none at t = 0), agent id."""
+        actions = batch["actions"]
+        last = torch.cat([torch.full_like(actions[:, :1], -1), actions], dim=1)  # [B, T+1, n]
+        return agent_inputs(self.features(batch["obs"]), last, self.spec.n_actions)
+
+    @property
+    def individual_credit(self) -> bool:
+        """Whether each UAV learns from its own reward share (``credit="individual"``)."""
+        return self.cfg.credit == "individual"
+
+    def agent_rewards(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """The scaled reward each agent's critic learns from, [B, T, n] (individual credit) or the team
+        reward broadcast to every agent, [B, T, 1]."""
+        reward = batch["agent_reward"] if self.individual_credit else batch["reward"].unsqueeze(-1)
+        return self.cfg.reward_scale * reward
+
+    def extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def load_extra_state(self, state: dict[str, Any]) -> None:
+        pass
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {name: net.state_dict() for name, net in self.networks.items()}
+        state.update({f"{name}_opt": opt.state_dict() for name, opt in self.optimizers.items()})
+        return {**state, "updates": self.updates, **self.extra_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        for name, net in self.networks.items():
+            net.load_state_dict(state[name])
+        for name, opt in self.optimizers.items():
+            opt.load_state_dict(state[f"{name}_opt"])
+        self.updates = int(state["updates"])
+        self.load_extra_state(state)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import torch
 from torch.nn import functional as F
 
+from ..errors import SwarmtrackError
 from ..nn import LinearMonotonicMixer
 from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
@@ -50,9 +51,9 @@ class FMASACConfig(SoftConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not 0 <= self.td_lambda <= 1:
-            raise ValueError(f"td_lambda has an impossible value: {self.td_lambda!r}")
+            raise SwarmtrackError(f"td_lambda has an impossible value: {self.td_lambda!r}")
         if self.mixer_hidden_dim < 1:
-            raise ValueError(f"mixer_hidden_dim has an impossible value: {self.mixer_hidden_dim!r}")
+            raise SwarmtrackError(f"mixer_hidden_dim has an impossible value: {self.mixer_hidden_dim!r}")
 
 
 def td_lambda_targets(reward: torch.Tensor, next_value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:

@@ -19,8 +19,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .base import EnvSpec, LearnerConfig, check_config, gradient_step
-from .soft import RecurrentLearner
+from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config, gradient_step
 
 
 @dataclass(frozen=True)
@@ -77,7 +76,6 @@ class MADDPG(RecurrentLearner):
     def __init__(self, spec: EnvSpec, cfg: MADDPGConfig, seed: int = 0):
         torch.manual_seed(seed)
         self.init_actor_critic(spec, cfg, lambda sizes: {"critic": JointActionCritic(sizes, cfg.hidden_dim)})
-        self.updates = 0
 
     def _joint(self, onehot: torch.Tensor) -> torch.Tensor:
         """[B, T, n, A] -> the same joint action for every agent's critic: [B, T, n, n*A]."""

@@ -22,9 +22,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..nn import ActorSet
-from .base import EnvSpec, LearnerConfig, check_config, gradient_step
-from .soft import RecurrentLearner
+from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config, gradient_step
 
 
 @dataclass(frozen=True)
@@ -109,10 +107,7 @@ class MAPPO(RecurrentLearner):
 
     def __init__(self, spec: EnvSpec, cfg: MAPPOConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.spec, self.cfg = spec, cfg
-        self.features = spec.featuriser(cfg.obs_frame, cfg.target_memory)
-        sizes = spec.for_networks(self.features)
-        self.actor = ActorSet(sizes, cfg.hidden_dim, cfg.separate_actors, cfg.per_step_gru, sizes.make_encoder(cfg))
+        self.init_actor(spec, cfg)
         value_in = spec.state_dim + (spec.n_agents if self.individual_credit else 0)  # + the UAV's one-hot id
         self.value = nn.Sequential(nn.Linear(value_in, cfg.hidden_dim), nn.ReLU(),
                                    nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))
@@ -121,7 +116,6 @@ class MAPPO(RecurrentLearner):
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.critic_lr)
         self.networks = {"actor": self.actor, "value": self.value, "value_norm": self.value_norm}
         self.optimizers = {"actor": self.actor_opt, "value": self.value_opt}
-        self.updates = 0
 
     def values(self, state: torch.Tensor) -> torch.Tensor:
         """state [B, T, S] -> V [B, T] (team credit) or one V per UAV [B, T, n] (individual credit)."""

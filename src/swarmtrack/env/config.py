@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import SwarmtrackError
+
 TARGET_MOTIONS = ("straight", "random_turn", "evasive")
 
 
@@ -114,48 +116,48 @@ def validate(cfg: EnvConfig) -> None:
     for name in _INT_FIELDS:
         value = getattr(cfg, name)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{name} must be an integer, got {value!r}")
+            raise SwarmtrackError(f"{name} must be an integer, got {value!r}")
     for name in _FLOAT_FIELDS:
         value = getattr(cfg, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{name} must be a number, got {value!r}")
+            raise SwarmtrackError(f"{name} must be a number, got {value!r}")
         if not math.isfinite(value):
-            raise ValueError(f"{name} must be finite, got {value!r}")
+            raise SwarmtrackError(f"{name} must be finite, got {value!r}")
         if abs(value) > MAX_MAGNITUDE:  # squares and products of such values overflow float32 observations
-            raise ValueError(f"{name} must be at most {MAX_MAGNITUDE:g} in size, got {value!r}")
+            raise SwarmtrackError(f"{name} must be at most {MAX_MAGNITUDE:g} in size, got {value!r}")
     positive = ("map_size", "obs_range", "comm_range", "safe_distance", "uav_speed", "target_speed",
                 "max_turn_rate", "dt", "boundary_scale")
     for name in positive:
         if getattr(cfg, name) <= 0:
-            raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)!r}")
+            raise SwarmtrackError(f"{name} must be > 0, got {getattr(cfg, name)!r}")
     if cfg.n_uavs < 1:
-        raise ValueError(f"n_uavs must be >= 1, got {cfg.n_uavs}")
+        raise SwarmtrackError(f"n_uavs must be >= 1, got {cfg.n_uavs}")
     if cfg.n_targets < 1:
-        raise ValueError(f"n_targets must be >= 1, got {cfg.n_targets}")
+        raise SwarmtrackError(f"n_targets must be >= 1, got {cfg.n_targets}")
     if cfg.n_actions < 2:
-        raise ValueError(f"n_actions must be >= 2, got {cfg.n_actions}")
+        raise SwarmtrackError(f"n_actions must be >= 2, got {cfg.n_actions}")
     if cfg.episode_limit < 1:
-        raise ValueError(f"episode_limit must be >= 1, got {cfg.episode_limit}")
+        raise SwarmtrackError(f"episode_limit must be >= 1, got {cfg.episode_limit}")
     if cfg.success_steps < 0:  # >= episode_limit is allowed: then no UAV can succeed (bound 0)
-        raise ValueError(f"success_steps must be >= 0, got {cfg.success_steps}")
+        raise SwarmtrackError(f"success_steps must be >= 0, got {cfg.success_steps}")
     if cfg.ser_anneal_episodes < 1:
-        raise ValueError(f"ser_anneal_episodes must be >= 1, got {cfg.ser_anneal_episodes}")
+        raise SwarmtrackError(f"ser_anneal_episodes must be >= 1, got {cfg.ser_anneal_episodes}")
     if cfg.target_max_turn_rate < 0:
-        raise ValueError(f"target_max_turn_rate must be >= 0, got {cfg.target_max_turn_rate!r}")
+        raise SwarmtrackError(f"target_max_turn_rate must be >= 0, got {cfg.target_max_turn_rate!r}")
     if cfg.ser_distance <= cfg.safe_distance:
-        raise ValueError(
+        raise SwarmtrackError(
             f"ser_distance must be > safe_distance ({cfg.safe_distance}), got {cfg.ser_distance!r}"
         )
     if not 0 < cfg.spawn_fraction <= 1:
-        raise ValueError(f"spawn_fraction must be in (0, 1], got {cfg.spawn_fraction!r}")
+        raise SwarmtrackError(f"spawn_fraction must be in (0, 1], got {cfg.spawn_fraction!r}")
     if cfg.failure_step < -1:
-        raise ValueError(f"failure_step must be -1 (no failure) or a step >= 0, got {cfg.failure_step}")
+        raise SwarmtrackError(f"failure_step must be -1 (no failure) or a step >= 0, got {cfg.failure_step}")
     if cfg.failure_step >= 0 and not 1 <= cfg.failed_uavs < cfg.n_uavs:
-        raise ValueError(f"failed_uavs must be between 1 and n_uavs - 1 ({cfg.n_uavs - 1}), got {cfg.failed_uavs}")
+        raise SwarmtrackError(f"failed_uavs must be between 1 and n_uavs - 1 ({cfg.n_uavs - 1}), got {cfg.failed_uavs}")
     if not 0 <= cfg.message_loss <= 1:
-        raise ValueError(f"message_loss must be in [0, 1], got {cfg.message_loss!r}")
+        raise SwarmtrackError(f"message_loss must be in [0, 1], got {cfg.message_loss!r}")
     if cfg.target_motion not in TARGET_MOTIONS:
-        raise ValueError(f"target_motion must be one of {', '.join(TARGET_MOTIONS)}, got {cfg.target_motion!r}")
+        raise SwarmtrackError(f"target_motion must be one of {', '.join(TARGET_MOTIONS)}, got {cfg.target_motion!r}")
 
 
 def _preset(n: int, map_size: float, spawn_fraction: float = 0.25) -> EnvConfig:
@@ -179,20 +181,21 @@ def make_config(base: str | EnvConfig = "3v3", **overrides: Any) -> EnvConfig:
     """The preset (or config) ``base`` with ``overrides`` applied; unknown names raise ValueError."""
     if isinstance(base, str):
         if base not in SCENARIOS:
-            raise ValueError(f"unknown scenario {base!r}; known: {', '.join(SCENARIOS)}")
+            raise SwarmtrackError(f"unknown scenario {base!r}; known: {', '.join(SCENARIOS)}")
         base = SCENARIOS[base]
     elif not isinstance(base, EnvConfig):
-        raise ValueError(f"the scenario must be a preset name ({', '.join(SCENARIOS)}) or an EnvConfig, got {base!r}")
+        raise SwarmtrackError(f"the scenario must be a preset name ({', '.join(SCENARIOS)}) or an EnvConfig, "
+                              f"got {base!r}")
     unknown = sorted(set(overrides) - set(PARAMETERS))
     if unknown:
-        raise ValueError(f"unknown environment parameter {unknown[0]!r}; known: {', '.join(PARAMETERS)}")
+        raise SwarmtrackError(f"unknown environment parameter {unknown[0]!r}; known: {', '.join(PARAMETERS)}")
     return dataclasses.replace(base, **overrides)
 
 
 def ser_weight(episodes_done: int, cfg: EnvConfig) -> float:
     """kappa = max(1 - e / ser_anneal_episodes, 0), e = training episodes completed before this one."""
     if episodes_done < 0:
-        raise ValueError(f"episodes_done must be >= 0, got {episodes_done}")
+        raise SwarmtrackError(f"episodes_done must be >= 0, got {episodes_done}")
     return max(1.0 - episodes_done / cfg.ser_anneal_episodes, 0.0)
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import SwarmtrackError
 from . import kernels as K
 from .config import EnvConfig, make_config
 from .observations import ObsLayout
@@ -55,7 +56,7 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
 
 def check_seed(seed: Any) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise SwarmtrackError(f"seed must be a non-negative integer, got {seed!r}")
     return int(seed) % (1 << 64)
 
 
@@ -64,9 +65,9 @@ class VectorTrackingEnv:
 
     def __init__(self, config: EnvConfig, num_envs: int = 1, seed: int = 0, seed_domain: str = "train"):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+            raise SwarmtrackError(f"num_envs must be a positive integer, got {num_envs!r}")
         if seed_domain not in SEED_DOMAINS:
-            raise ValueError(f"seed_domain must be one of {', '.join(SEED_DOMAINS)}, got {seed_domain!r}")
+            raise SwarmtrackError(f"seed_domain must be one of {', '.join(SEED_DOMAINS)}, got {seed_domain!r}")
         self.config = config
         self.num_envs = int(num_envs)
         self.n_uavs, self.n_targets = config.n_uavs, config.n_targets
@@ -99,7 +100,7 @@ class VectorTrackingEnv:
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
-            raise ValueError(f"unknown reset option {unknown[0]!r}; known: {', '.join(RESET_OPTIONS)}")
+            raise SwarmtrackError(f"unknown reset option {unknown[0]!r}; known: {', '.join(RESET_OPTIONS)}")
         given = self._check_options(options)  # before any state changes
         if seed is not None:
             self._seed(check_seed(seed))
@@ -139,23 +140,23 @@ class VectorTrackingEnv:
             if value is None:
                 continue
             if np.iscomplexobj(value):  # a float conversion would drop the imaginary part with a warning
-                raise ValueError(f"reset option {name} must be real, got a complex value")
+                raise SwarmtrackError(f"reset option {name} must be real, got a complex value")
             try:
                 arr = np.asarray(value, dtype=np.float64)
             except (TypeError, ValueError):
-                raise ValueError(f"reset option {name} must be numeric, got {value!r}") from None
+                raise SwarmtrackError(f"reset option {name} must be numeric, got {value!r}") from None
             shape = shapes[name]
             if arr.shape == shape:
                 arr = np.broadcast_to(arr, (B, *shape))
             elif arr.shape != (B, *shape):
                 want = f"{shape}" if B == 1 else f"{shape} or {(B, *shape)}"
-                raise ValueError(f"reset option {name} must have shape {want}, got {arr.shape}")
+                raise SwarmtrackError(f"reset option {name} must have shape {want}, got {arr.shape}")
             if not np.all(np.isfinite(arr)):
-                raise ValueError(f"reset option {name} must be finite")
+                raise SwarmtrackError(f"reset option {name} must be finite")
             if name.endswith("_xy") and (arr.min() < 0 or arr.max() > L):
-                raise ValueError(f"reset option {name} lies outside the map [0, {L:g}]")
+                raise SwarmtrackError(f"reset option {name} lies outside the map [0, {L:g}]")
             if name == "kappa" and (arr.min() < 0 or arr.max() > 1):
-                raise ValueError(f"reset option kappa must be in [0, 1], got {value!r}")
+                raise SwarmtrackError(f"reset option kappa must be in [0, 1], got {value!r}")
             if name.endswith("_heading"):
                 arr = wrap_angle(arr)
             out[name] = np.array(arr)
@@ -172,7 +173,7 @@ class VectorTrackingEnv:
         bad = K.step_dynamics(self.uav_xy, self.uav_heading, self.last_rate, self.target_xy,
                               self.target_heading, actions, self._episode_keys, self.t, self._p, self.alive)
         if bad >= 0:
-            raise ValueError(f"actions must be in [0, {self.n_actions}), got {actions[bad].tolist()} "
+            raise SwarmtrackError(f"actions must be in [0, {self.n_actions}), got {actions[bad].tolist()} "
                              f"in env {bad}")
         self.t += 1
         reward, info = self._rewards(self.alive)
@@ -206,11 +207,11 @@ class VectorTrackingEnv:
     def _check_actions(self, actions) -> np.ndarray:
         arr = np.asarray(actions)
         if arr.shape != (self.num_envs, self.n_uavs):
-            raise ValueError(f"actions must have shape {(self.num_envs, self.n_uavs)}, got {arr.shape}")
+            raise SwarmtrackError(f"actions must have shape {(self.num_envs, self.n_uavs)}, got {arr.shape}")
         if arr.dtype.kind not in "iu":
             if arr.dtype.kind == "f" and np.isnan(arr).any():
-                raise ValueError("actions contain NaN")
-            raise ValueError(f"actions must be integers, got dtype {arr.dtype}")
+                raise SwarmtrackError("actions contain NaN")
+            raise SwarmtrackError(f"actions must be integers, got dtype {arr.dtype}")
         return arr.astype(np.int64, copy=False)
 
     # ------------------------------------------------------------------ views
@@ -263,9 +264,9 @@ def _batched(arr: Any, tail: int, name: str = "input") -> np.ndarray:
     try:
         a = np.ascontiguousarray(arr, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a numeric array, got {type(arr).__name__}") from None
+        raise SwarmtrackError(f"{name} must be a numeric array, got {type(arr).__name__}") from None
     if not np.isfinite(a).all():
-        raise ValueError(f"{name} must be finite (no NaN or inf)")
+        raise SwarmtrackError(f"{name} must be finite (no NaN or inf)")
     return a[None] if a.ndim == tail else a
 
 
@@ -275,7 +276,7 @@ def _check_state(B: int | None, **arrays: tuple[np.ndarray, tuple[int, ...]]) ->
     for name, (arr, tail) in arrays.items():
         if arr.ndim != len(tail) + 1 or arr.shape[1:] != tail or (B is not None and arr.shape[0] != B):
             want = f"({'B' if B is None else B}, {', '.join(map(str, tail))})"
-            raise ValueError(f"{name} must have shape {want} (or unbatched {tail}), got {arr.shape}")
+            raise SwarmtrackError(f"{name} must have shape {want} (or unbatched {tail}), got {arr.shape}")
         B = arr.shape[0] if B is None else B
     return B
 
@@ -287,16 +288,16 @@ def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, n
     """
     uav_xy, target_xy = _batched(uav_xy, 2, "uav_xy"), _batched(target_xy, 2, "target_xy")
     if uav_xy.ndim != 3 or target_xy.ndim != 3:
-        raise ValueError(f"uav_xy and target_xy must be [B, n, 2] and [B, m, 2], got {uav_xy.shape} and "
-                         f"{target_xy.shape}")
+        raise SwarmtrackError(f"uav_xy and target_xy must be [B, n, 2] and [B, m, 2], got {uav_xy.shape} and "
+                              f"{target_xy.shape}")
     B, n, m = uav_xy.shape[0], uav_xy.shape[1], target_xy.shape[1]
     _check_state(B, uav_xy=(uav_xy, (n, 2)), target_xy=(target_xy, (m, 2)))
     try:
         kappa = np.broadcast_to(np.asarray(kappa, dtype=np.float64), (B,)).copy()
     except (TypeError, ValueError):
-        raise ValueError(f"kappa must be a number or one per episode ({B}), got {kappa!r}") from None
+        raise SwarmtrackError(f"kappa must be a number or one per episode ({B}), got {kappa!r}") from None
     if not np.all((kappa >= 0) & (kappa <= 1)):  # NaN fails both
-        raise ValueError(f"kappa must be in [0, 1], got {kappa.tolist() if B < 8 else kappa}")
+        raise SwarmtrackError(f"kappa must be in [0, 1], got {kappa.tolist() if B < 8 else kappa}")
     out = {name: np.empty((B, n)) for name in ("tracking", "collision", "boundary", "nearest_target_distance",
                                                "nearest_uav_distance")}
     out.update(ser=np.empty(B), reward=np.empty(B), target_tracked=np.empty((B, m), dtype=np.bool_))

@@ -32,6 +32,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import brentq
 
+from ..errors import SwarmtrackError
+
 __all__ = ["entropy_distance", "entropy_supremum", "spatial_entropy"]
 
 ArrayLike = npt.ArrayLike
@@ -45,21 +47,21 @@ _X_CLIP = 800.0  # exp(-800) == 0.0 in float64: the e^-x terms vanish exactly be
 
 def _check_finite(name: str, value: np.ndarray) -> None:
     if not np.all(np.isfinite(value)):
-        raise ValueError(f"{name} must be finite (got {value!r})")
+        raise SwarmtrackError(f"{name} must be finite (got {value!r})")
 
 
 def _as_float_array(name: str, value: ArrayLike) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number or array of them (got {value!r})") from exc
+        raise SwarmtrackError(f"{name} must be a real number or array of them (got {value!r})") from exc
     _check_finite(name, arr)
     return arr
 
 
 def _check_radius(radius: np.ndarray) -> None:
     if not np.all(radius > 0):
-        raise ValueError(f"radius must be > 0 (got {radius!r})")
+        raise SwarmtrackError(f"radius must be > 0 (got {radius!r})")
 
 
 def _series_terms(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -141,7 +143,7 @@ def entropy_supremum(lam: ArrayLike) -> float | np.ndarray:
 def _entropy_distance_scalar(lam: float, entropy: float) -> float:
     sup = float(entropy_supremum(lam))
     if entropy >= sup:
-        raise ValueError(
+        raise SwarmtrackError(
             f"entropy {entropy!r} nats is not below the supremum ln(2 pi / lam^2) + 2 = {sup!r} nats "
             f"reachable with lam = {lam!r}; no finite radius gives it"
         )
@@ -170,7 +172,7 @@ def _entropy_distance_scalar(lam: float, entropy: float) -> float:
     try:
         return math.exp(u_root)
     except OverflowError:
-        raise ValueError(f"entropy {entropy!r} nats needs a radius beyond the float range") from None
+        raise SwarmtrackError(f"entropy {entropy!r} nats needs a radius beyond the float range") from None
 
 
 def entropy_distance(lam: ArrayLike, entropy: ArrayLike) -> float | np.ndarray:

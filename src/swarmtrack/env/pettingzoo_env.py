@@ -29,6 +29,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from ..errors import SwarmtrackError
 from .config import EnvConfig, make_config
 from .core import RESET_OPTIONS, EpisodeOverError, VectorTrackingEnv
 
@@ -41,14 +42,14 @@ def _action_value(agent: str, value: Any, n_actions: int) -> int:
     else:
         arr = np.asarray(value)
         if arr.shape != ():
-            raise ValueError(f"action for {agent} must be a single integer, got shape {arr.shape}")
+            raise SwarmtrackError(f"action for {agent} must be a single integer, got shape {arr.shape}")
         if arr.dtype.kind == "f" and np.isnan(arr):
-            raise ValueError(f"action for {agent} is NaN")
+            raise SwarmtrackError(f"action for {agent} is NaN")
         if arr.dtype.kind not in "iu":
-            raise ValueError(f"action for {agent} must be an integer, got {value!r}")
+            raise SwarmtrackError(f"action for {agent} must be an integer, got {value!r}")
         action = int(arr)
     if not 0 <= action < n_actions:
-        raise ValueError(f"action for {agent} must be in [0, {n_actions}), got {action}")
+        raise SwarmtrackError(f"action for {agent} must be in [0, {n_actions}), got {action}")
     return action
 
 
@@ -58,7 +59,7 @@ class TrackingParallelEnv(ParallelEnv):
 
     def __init__(self, config: EnvConfig, render_mode: str | None = None):
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
+            raise SwarmtrackError(f"render_mode must be None or one of {', '.join(RENDER_MODES)}, got {render_mode!r}")
         self.config = config
         self.render_mode = render_mode
         self.core = VectorTrackingEnv(config, num_envs=1, seed=0)
@@ -110,10 +111,10 @@ class TrackingParallelEnv(ParallelEnv):
             raise EpisodeOverError("the episode is over (or was never started): call reset() first")
         unknown = [a for a in actions if a not in self._index]
         if unknown:
-            raise ValueError(f"unknown agent {unknown[0]!r}; agents are {', '.join(self.agents)}")
+            raise SwarmtrackError(f"unknown agent {unknown[0]!r}; agents are {', '.join(self.agents)}")
         missing = [a for a in self.agents if a not in actions]
         if missing:
-            raise ValueError(f"no action for agent {missing[0]!r}")
+            raise SwarmtrackError(f"no action for agent {missing[0]!r}")
         joint = np.array([[_action_value(a, actions[a], self.config.n_actions) for a in self.possible_agents]], dtype=np.int64)
         obs, reward, terminated, truncated, info = self.core.step(joint)
         r = float(reward[0])
@@ -186,7 +187,7 @@ def parallel_env(scenario: str | EnvConfig = "3v3", render_mode: str | None = No
     if "max_cycles" in overrides:
         cycles = overrides.pop("max_cycles")
         if "episode_limit" in overrides and overrides["episode_limit"] != cycles:
-            raise ValueError(f"max_cycles={cycles!r} and episode_limit={overrides['episode_limit']!r} disagree")
+            raise SwarmtrackError(f"max_cycles={cycles!r} and episode_limit={overrides['episode_limit']!r} disagree")
         overrides["episode_limit"] = cycles
     return TrackingParallelEnv(make_config(scenario, **overrides), render_mode=render_mode)
 

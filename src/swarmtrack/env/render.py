@@ -33,6 +33,7 @@ from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Affine2D
 
+from ..errors import SwarmtrackError
 from ..io import atomic_write_with
 from .config import EnvConfig
 
@@ -80,7 +81,7 @@ class Trajectory:
         if isinstance(history, Trajectory):
             return history
         if len(history) == 0:
-            raise ValueError("history is empty: it needs at least the reset snapshot")
+            raise SwarmtrackError("history is empty: it needs at least the reset snapshot")
         n, m = cfg.n_uavs, cfg.n_targets
         shapes = {"uav_xy": (n, 2), "uav_heading": (n,), "target_xy": (m, 2), "target_heading": (m,)}
         arrays = {}
@@ -88,11 +89,11 @@ class Trajectory:
             try:
                 arr = np.stack([np.asarray(snap[key], dtype=np.float64) for snap in history])
             except KeyError:
-                raise ValueError(f"every snapshot needs the key {key!r}") from None
+                raise SwarmtrackError(f"every snapshot needs the key {key!r}") from None
             except ValueError as err:  # ragged shapes
-                raise ValueError(f"snapshots disagree on the shape of {key!r}: {err}") from None
+                raise SwarmtrackError(f"snapshots disagree on the shape of {key!r}: {err}") from None
             if arr.shape[1:] != shape:
-                raise ValueError(f"{key} must have shape {shape} for this config, got {arr.shape[1:]}")
+                raise SwarmtrackError(f"{key} must have shape {shape} for this config, got {arr.shape[1:]}")
             arrays[key] = arr
         t = np.array([int(snap.get("t", k)) for k, snap in enumerate(history)])
         return cls(t=t, **arrays)
@@ -147,12 +148,12 @@ def view_bounds(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajector
     if not isinstance(view, str):
         x0, x1, y0, y1 = (float(v) for v in view)
         if not (x1 > x0 and y1 > y0):
-            raise ValueError(f"view bounds must be (x_min, x_max, y_min, y_max) with min < max, got {view!r}")
+            raise SwarmtrackError(f"view bounds must be (x_min, x_max, y_min, y_max) with min < max, got {view!r}")
         return x0, x1, y0, y1
     if view == "map":
         return -pad, L + pad, -pad, L + pad
     if view != "auto":
-        raise ValueError(f"view must be 'map', 'auto' or (x_min, x_max, y_min, y_max), got {view!r}")
+        raise SwarmtrackError(f"view must be 'map', 'auto' or (x_min, x_max, y_min, y_max), got {view!r}")
     traj = _as_trajectory(cfg, history)
     pts = np.concatenate([traj.uav_xy.reshape(-1, 2), traj.target_xy.reshape(-1, 2)])
     lo = pts.min(axis=0) - cfg.obs_range
@@ -172,7 +173,7 @@ class FrameRenderer:
         """``title`` (a line above the map) and ``legend`` (what the marks mean, and a scale bar) are
         drawn once, in the static background: the GIFs have them, the PettingZoo frames do not."""
         if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 32:
-            raise ValueError(f"size must be an integer >= 32 pixels, got {size!r}")
+            raise SwarmtrackError(f"size must be an integer >= 32 pixels, got {size!r}")
         self.cfg = cfg
         self.size = int(size)
         self.legend = legend
@@ -362,11 +363,11 @@ def write_gif(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajectory,
     import imageio.v3 as iio
 
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
-        raise ValueError(f"fps must be a number > 0, got {fps!r}")
+        raise SwarmtrackError(f"fps must be a number > 0, got {fps!r}")
     if isinstance(frame_step, bool) or not isinstance(frame_step, int) or frame_step < 1:
-        raise ValueError(f"frame_step must be a positive integer, got {frame_step!r}")
+        raise SwarmtrackError(f"frame_step must be a positive integer, got {frame_step!r}")
     if isinstance(colors, bool) or not isinstance(colors, int) or not 2 <= colors <= 256:
-        raise ValueError(f"colors must be an integer in [2, 256], got {colors!r}")
+        raise SwarmtrackError(f"colors must be an integer in [2, 256], got {colors!r}")
     traj = _as_trajectory(cfg, history)
     bounds = view_bounds(cfg, traj, view)
     renderer = FrameRenderer(cfg, size, title=title, legend=legend)
@@ -526,7 +527,7 @@ def save_episode(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajecto
         return plot_episode(cfg, history, path, **kwargs)
     if suffix == ".gif":
         return write_gif(cfg, history, path, **kwargs)
-    raise ValueError(f"episode output path {str(path)!r} must end in .png or .gif")
+    raise SwarmtrackError(f"episode output path {str(path)!r} must end in .png or .gif")
 
 
 __all__ = ["FrameRenderer", "Trajectory", "episode_distances", "nice_length", "plot_episode", "render_frame",

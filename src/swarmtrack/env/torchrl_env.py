@@ -28,6 +28,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from ..errors import SwarmtrackError
 from .config import EnvConfig, make_config
 from .core import VectorTrackingEnv
 
@@ -79,7 +80,7 @@ class TrackingTorchRLEnv(EnvBase):
         if tensordict is not None and "_reset" in tensordict:
             mask = tensordict["_reset"]
             if mask.any() and not mask.all():
-                raise ValueError("the episodes of a batch start and end together: reset all of them or none")
+                raise SwarmtrackError("the episodes of a batch start and end together: reset all of them or none")
         self.core.reset(seed=self._next_seed)
         self._next_seed = None
         out = self._observation(None)

@@ -13,6 +13,7 @@ import numpy as np
 from ..env.config import EnvConfig
 from ..env.core import VectorTrackingEnv
 from ..env.metrics import EpisodeMetrics, EpisodeRecorder
+from ..errors import SwarmtrackError
 from ..policies.base import Policy
 
 EVAL_SEED = 12345
@@ -29,9 +30,9 @@ def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int 
                  progress: bool = False) -> EpisodeMetrics:
     """`episodes` evaluation episodes stepped together in one batch; their metrics."""
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+        raise SwarmtrackError(f"episodes must be a positive integer, got {episodes!r}")
     if episodes > MAX_EPISODES:  # one batch: every episode's state and per-step traces are held at once
-        raise ValueError(f"episodes must be at most {MAX_EPISODES:,} (they run as one batch), got {episodes:,}")
+        raise SwarmtrackError(f"episodes must be at most {MAX_EPISODES:,} (they run as one batch), got {episodes:,}")
     env = VectorTrackingEnv(cfg, num_envs=int(episodes), seed=seed, seed_domain="eval")
     obs, _ = env.reset()
     policy.reset(env.num_envs)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SwarmtrackError
 from ..io import atomic_write_with
 
 
@@ -18,7 +19,7 @@ def read_metrics(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
     with open(Path(run_dir) / "metrics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
-        raise ValueError(f"{run_dir}/metrics.csv has no rows yet")
+        raise SwarmtrackError(f"{run_dir}/metrics.csv has no rows yet")
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..errors import SwarmtrackError
 from ..eval.figures import read_metrics
 from ..io import atomic_write_bytes
 from .grid import TRACES_FILE, run_dir, status
@@ -275,7 +276,7 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     results_dir = Path(results)
     runs = collect(profile, out)
     if not runs:
-        raise ValueError(f"no finished runs of profile {profile.name!r} in {Path(out) / 'runs'} yet")
+        raise SwarmtrackError(f"no finished runs of profile {profile.name!r} in {Path(out) / 'runs'} yet")
     per_run = run_rows(runs)
     in_progress = collect_in_progress(profile, out, runs)
     order = {e.name: i for i, e in enumerate(profile.entries())}

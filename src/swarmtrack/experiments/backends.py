@@ -15,6 +15,7 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
+from ..errors import SwarmtrackError
 from .grid import execute
 from .profiles import GridEntry, Profile
 
@@ -55,7 +56,8 @@ def run_ray(entries: list[GridEntry], profile: Profile, out: str, workers: int, 
     try:
         import ray
     except ImportError:
-        raise ValueError("the ray backend needs Ray: from a clone, pip install torch==2.13.0 -e '.[ray]'") from None
+        raise SwarmtrackError("the ray backend needs Ray: from a clone, "
+                              "pip install torch==2.13.0 -e '.[ray]'") from None
     started_here = not ray.is_initialized()
     if started_here:
         # A local instance gets `workers` CPUs; with --address the cluster decides.

@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from ..errors import SwarmtrackError
 from .profiles import GridEntry, Profile
 
 EVAL_EPISODES = 100  # held-out greedy episodes per finished run (the paper's generalisation test)
@@ -52,8 +53,8 @@ def status(out: str | os.PathLike, entry: GridEntry, profile: Profile) -> str:
     if not config.exists():
         return "new"
     if _without_provenance(config.read_text()) != _without_provenance(entry_spec(entry, profile).to_yaml()):
-        raise ValueError(f"{folder} holds a run with other settings than profile {profile.name!r}; "
-                         f"move it away or use another --out")
+        raise SwarmtrackError(f"{folder} holds a run with other settings than profile {profile.name!r}; "
+                              f"move it away or use another --out")
     return "done" if (folder / "eval.json").exists() else "partial"
 
 

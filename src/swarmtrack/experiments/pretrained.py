@@ -14,6 +14,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes
 
 CHECK_SEED = 777  # new episodes for the check; the table's are evaluation seed 12345
@@ -30,7 +31,7 @@ def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
 
     ckpt = checkpoint or latest_checkpoint(run_folder)
     if ckpt is None or (evaluation is None and not (run_folder / "eval.json").exists()):
-        raise ValueError(f"{run_folder} is not a finished, evaluated run")
+        raise SwarmtrackError(f"{run_folder} is not a finished, evaluated run")
     dest = Path(dest)
     tmp = dest.parent / f".{dest.name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)

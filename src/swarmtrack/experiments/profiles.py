@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..errors import SwarmtrackError
+
 LEARNERS = ("fmasac", "masac", "mappo", "maddpg")
 ABLATIONS = ("fmasac-fixed-alpha", "fmasac-no-ser")
 ABLATION_SCENARIO = "3v3"  # the paper runs its ablations on 3v3 only
@@ -100,5 +102,5 @@ PROFILES: dict[str, Profile] = {
 
 def get_profile(name: str) -> Profile:
     if name not in PROFILES:
-        raise ValueError(f"unknown profile {name!r}; known: {', '.join(PROFILES)}")
+        raise SwarmtrackError(f"unknown profile {name!r}; known: {', '.join(PROFILES)}")
     return PROFILES[name]

@@ -15,6 +15,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from ..errors import SwarmtrackError
 from ..io import open_append
 from .backends import BACKENDS, run_local, run_ray
 from .grid import prune, run_dir, status, steps_done
@@ -30,8 +31,8 @@ def select(entries: list[GridEntry], scenarios=None, algos=None, seeds=None) -> 
                                 ("algo", algos, {e.algo for e in entries}), ("seed", seeds, {e.seed for e in entries})):
         for value in wanted or ():
             if value not in have:
-                raise ValueError(f"--{label}s: {value!r} is not in this profile's grid "
-                                 f"(it has {', '.join(map(str, sorted(have)))})")
+                raise SwarmtrackError(f"--{label}s: {value!r} is not in this profile's grid "
+                                      f"(it has {', '.join(map(str, sorted(have)))})")
     keep = [e for e in entries
             if (not scenarios or e.scenario in scenarios or e.base_scenario in scenarios)
             and (not algos or e.algo in algos) and (seeds is None or e.seed in seeds)]
@@ -147,13 +148,13 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
 
     profile = get_profile(profile_name)
     if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
+        raise SwarmtrackError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
     if stage not in STAGES:
-        raise ValueError(f"unknown stage {stage!r}; known: {', '.join(STAGES)}")
+        raise SwarmtrackError(f"unknown stage {stage!r}; known: {', '.join(STAGES)}")
     if workers is not None and workers < 1:
-        raise ValueError(f"--workers must be a positive integer, got {workers}")
+        raise SwarmtrackError(f"--workers must be a positive integer, got {workers}")
     if address and backend != "ray":
-        raise ValueError("--address applies to the ray backend")
+        raise SwarmtrackError("--address applies to the ray backend")
     entries = select(profile.entries(), scenarios, algos, seeds)
     if stage == "status":
         print(grid_status(entries, profile, out))

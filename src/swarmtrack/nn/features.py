@@ -41,6 +41,7 @@ import torch
 
 from ..env.config import EnvConfig
 from ..env.observations import OWN_FEATURES, TARGET_FEATURES, UAV_FEATURES, ObsLayout
+from ..errors import SwarmtrackError
 
 FRAMES = ("body", "world")
 MEMORY_FEATURES = 7
@@ -67,7 +68,7 @@ def _rotate_block(block: torch.Tensor, pairs, cos: torch.Tensor, sin: torch.Tens
 def body_frame(obs: torch.Tensor, layout: ObsLayout) -> torch.Tensor:
     """obs [..., obs_dim] in the world frame -> the same values with every 2-vector in the UAV's frame."""
     if obs.shape[-1] != layout.obs_dim:
-        raise ValueError(f"observation has {obs.shape[-1]} values, the layout {layout} has {layout.obs_dim}")
+        raise SwarmtrackError(f"observation has {obs.shape[-1]} values, the layout {layout} has {layout.obs_dim}")
     lead = obs.shape[:-1]
     cos, sin = obs[..., 2:3], obs[..., 3:4]  # [..., 1]
     own = _rotate_block(obs[..., :OWN_FEATURES].unsqueeze(-2), OWN_VECTORS, cos, sin).reshape(*lead, -1)
@@ -161,9 +162,9 @@ class Featuriser:
     def __init__(self, frame: str, layout: ObsLayout | None, memory: bool = False, env: EnvConfig | None = None,
                  obs_dim: int | None = None):
         if frame not in FRAMES:
-            raise ValueError(f"obs_frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+            raise SwarmtrackError(f"obs_frame must be one of {', '.join(FRAMES)}, got {frame!r}")
         if memory and (layout is None or env is None):
-            raise ValueError("target_memory needs the tracking observation's layout and its environment config")
+            raise SwarmtrackError("target_memory needs the tracking observation's layout and its environment config")
         self.frame, self.layout = frame, layout
         self.memory = TargetMemory(layout, env) if memory else None
         base = layout.obs_dim if layout is not None else obs_dim
@@ -189,5 +190,5 @@ class Featuriser:
         if self.memory is None:
             return self._frame(obs)
         if obs.dim() < 3:
-            raise ValueError(f"target memory needs [..., T, n, obs_dim] sequences, got shape {tuple(obs.shape)}")
+            raise SwarmtrackError(f"target memory needs [..., T, n, obs_dim] sequences, got shape {tuple(obs.shape)}")
         return torch.cat([self._frame(obs), self.memory.sequence(obs, self.frame == "body")], -1)

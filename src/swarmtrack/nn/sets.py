@@ -31,6 +31,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from ..env.observations import OWN_FEATURES, TARGET_FEATURES, UAV_FEATURES
+from ..errors import SwarmtrackError
 from .features import MEMORY_FEATURES
 
 
@@ -58,7 +59,7 @@ class InputLayout:
         a0 = m0 + (MEMORY_FEATURES * m if self.memory else 0)
         expected = a0 + self.n_actions + self.n_uavs
         if x.shape[-1] != expected:
-            raise ValueError(f"agent input has {x.shape[-1]} values, the layout {self} has {expected}")
+            raise SwarmtrackError(f"agent input has {x.shape[-1]} values, the layout {self} has {expected}")
         targets = x[..., t0:u0].reshape(*lead, m, TARGET_FEATURES)
         target_mask = targets[..., 0] > 0.5
         if self.memory:

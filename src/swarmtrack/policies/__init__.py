@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..env.config import EnvConfig
+from ..errors import SwarmtrackError
 from .base import Policy
 from .heuristics import GreedyPolicy, OraclePolicy, RandomPolicy
 from .tracker import TrackerPolicy
@@ -13,7 +14,7 @@ POLICIES = {"random": RandomPolicy, "greedy": GreedyPolicy, "tracker": TrackerPo
 def make_policy(name: str, cfg: EnvConfig, seed: int = 0) -> Policy:
     """A heuristic policy by name; unknown names raise ValueError."""
     if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")
+        raise SwarmtrackError(f"unknown policy {name!r}; known: {', '.join(POLICIES)}")
     return POLICIES[name](cfg, seed=seed)
 
 

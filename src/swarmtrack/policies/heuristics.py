@@ -15,6 +15,7 @@ from scipy.optimize import linear_sum_assignment
 from ..env.config import EnvConfig
 from ..env.core import check_seed
 from ..env.observations import ObsLayout
+from ..errors import SwarmtrackError
 from .base import avoid_crowding, intercept_time, pursuit_heading, ring_search_heading, steer
 
 
@@ -114,7 +115,7 @@ class OraclePolicy:
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
         if world is None:
-            raise ValueError("the oracle policy needs the world state (it is privileged)")
+            raise SwarmtrackError("the oracle policy needs the world state (it is privileged)")
         uav_xy, target_xy = world["uav_xy"], world["target_xy"]
         if self.assignment is None:
             self.assignment = self._assign(world)

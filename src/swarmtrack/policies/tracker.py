@@ -9,6 +9,7 @@ import numpy as np
 
 from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
+from ..errors import SwarmtrackError
 from .base import avoid_crowding, pursuit_heading, ring_search_heading, steer
 
 NEVER = 1 << 40  # "steps since seen" of a target slot not seen this episode
@@ -58,7 +59,7 @@ class TrackerPolicy:
     def __init__(self, cfg: EnvConfig, seed: int = 0, give_up_steps: int = 20, search: str = "particles",
                  shadow: bool = True, particles: int = 512):
         if search not in ("particles", "ring"):
-            raise ValueError(f"search must be 'particles' or 'ring', got {search!r}")
+            raise SwarmtrackError(f"search must be 'particles' or 'ring', got {search!r}")
         self.cfg = cfg
         self.layout = ObsLayout.of(cfg)
         half_side = 0.5 * cfg.spawn_fraction * cfg.map_size
@@ -124,7 +125,7 @@ class TrackerPolicy:
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
         cfg, lay = self.cfg, self.layout
         if obs.shape[:2] != self.unseen.shape[:2]:
-            raise ValueError(f"observations for {obs.shape[:2]} (envs, UAVs); reset({obs.shape[0]}) first")
+            raise SwarmtrackError(f"observations for {obs.shape[:2]} (envs, UAVs); reset({obs.shape[0]}) first")
         own = lay.own(obs).astype(np.float64)
         xy = (own[..., :2] + 1.0) * cfg.center  # [B, n, 2] metres
         heading = np.arctan2(own[..., 3], own[..., 2])

@@ -1,5 +1,6 @@
 """Training: configs, the episode replay buffer, rollouts, checkpoints, logging and the shared loop."""
 
+from ..errors import SwarmtrackError
 from .config import TrainConfig
 from .loop import Run, RunSpec, make_learner
 
@@ -21,7 +22,7 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
         check_portable(spec, env, str(run_dir))
     ckpt = latest_checkpoint(run_dir) if checkpoint is None else checkpoint
     if ckpt is None:
-        raise ValueError(f"{run_dir} has no checkpoint yet")
+        raise SwarmtrackError(f"{run_dir} has no checkpoint yet")
     try:
         state = load_state(ckpt)
     except ValueError:

@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ..errors import SwarmtrackError
+
 FIELDS = ("obs", "state", "actions", "reward")
 SER_FIELDS = ("ser", "kappa")  # absent from buffers saved before relabelling existed: loaded as zeros
 AGENT_FIELDS = ("agent_reward",)  # each UAV's share of the reward; absent from older buffers: zeros
@@ -73,18 +75,19 @@ class EpisodeBuffer:
         try:
             self._load(path)
         except (OSError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-            raise ValueError(f"cannot load the replay buffer {path}: {type(exc).__name__}: {exc}") from None
+            raise SwarmtrackError(f"cannot load the replay buffer {path}: {type(exc).__name__}: {exc}") from None
 
     def _load(self, path: Path) -> None:
         with np.load(path, allow_pickle=False) as z:
             size = int(z["size"])
             if size > self.capacity:
-                raise ValueError(f"{path}: buffer of {size} episodes exceeds the capacity {self.capacity}")
+                raise SwarmtrackError(f"{path}: buffer of {size} episodes exceeds the capacity {self.capacity}")
             for key in FIELDS + OPTIONAL_FIELDS:
                 if key not in z.files and key in OPTIONAL_FIELDS:
                     self.data[key][:size] = 0.0
                     continue
                 if z[key].shape[1:] != self.data[key].shape[1:]:
-                    raise ValueError(f"{path}: {key} has shape {z[key].shape[1:]}, expected {self.data[key].shape[1:]}")
+                    raise SwarmtrackError(f"{path}: {key} has shape {z[key].shape[1:]}, "
+                                          f"expected {self.data[key].shape[1:]}")
                 self.data[key][:size] = z[key]
             self.size, self.next = size, int(z["next"])

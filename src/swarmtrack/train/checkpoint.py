@@ -16,6 +16,7 @@ from typing import Any
 
 import torch
 
+from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes
 
 STATE_FILE = "state.pt"
@@ -90,4 +91,4 @@ def load_state(checkpoint: Path) -> dict[str, Any]:
     try:
         return torch.load(checkpoint / STATE_FILE, map_location="cpu", weights_only=True)
     except Exception as exc:  # a corrupt or foreign file: say so in one line
-        raise ValueError(f"cannot load checkpoint {checkpoint / STATE_FILE}: {exc}") from None
+        raise SwarmtrackError(f"cannot load checkpoint {checkpoint / STATE_FILE}: {exc}") from None

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ..env.config import PARAMETERS as ENV_PARAMETERS
+from ..errors import SwarmtrackError
 
 
 @dataclass(frozen=True)
@@ -53,11 +54,11 @@ class TrainConfig:
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"train.{name} must be a positive integer, got {value!r}")
+                raise SwarmtrackError(f"train.{name} must be a positive integer, got {value!r}")
         if not self.updates_per_episode > 0:
-            raise ValueError(f"train.updates_per_episode must be > 0, got {self.updates_per_episode!r}")
+            raise SwarmtrackError(f"train.updates_per_episode must be > 0, got {self.updates_per_episode!r}")
         if self.batch_size > self.buffer_size:
-            raise ValueError("train.batch_size must not exceed train.buffer_size")
+            raise SwarmtrackError("train.batch_size must not exceed train.buffer_size")
 
 
 @dataclass
@@ -86,16 +87,17 @@ def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
         section, _, name = key.rpartition(".")
         if section:
             if section not in sections:
-                raise ValueError(f"unknown config section {section!r} in {key!r}; use env., algo. or train.")
+                raise SwarmtrackError(f"unknown config section {section!r} in {key!r}; use env., algo. or train.")
             if name not in sections[section]:
-                raise ValueError(f"unknown {section} setting {name!r}; {choices(name, sections[section])}")
+                raise SwarmtrackError(f"unknown {section} setting {name!r}; {choices(name, sections[section])}")
         else:
             owners = [s for s, names in sections.items() if name in names]
             if not owners:
-                raise ValueError(f"unknown setting {name!r} (not an env, algo or train field); "
-                                 f"{choices(name, set().union(*sections.values()))}")
+                raise SwarmtrackError(f"unknown setting {name!r} (not an env, algo or train field); "
+                                      f"{choices(name, set().union(*sections.values()))}")
             if len(owners) > 1:
-                raise ValueError(f"setting {name!r} is ambiguous: write {' or '.join(f'{s}.{name}' for s in owners)}")
+                raise SwarmtrackError(f"setting {name!r} is ambiguous: "
+                                      f"write {' or '.join(f'{s}.{name}' for s in owners)}")
             section = owners[0]
         getattr(out, section)[name] = value
     return out
@@ -113,19 +115,19 @@ def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
             if type(value) is int and value in (0, 1):  # --set flag=1 / flag=0
                 value = bool(value)
             if not isinstance(value, bool):
-                raise ValueError(f"{f.name} must be true or false, got {value!r}")
+                raise SwarmtrackError(f"{f.name} must be true or false, got {value!r}")
         elif kind == "int":
             if isinstance(value, float) and value.is_integer():
                 value = int(value)
             if isinstance(value, bool) or not isinstance(value, int):
-                raise ValueError(f"{f.name} must be an integer, got {value!r}")
+                raise SwarmtrackError(f"{f.name} must be an integer, got {value!r}")
         elif kind.startswith("float"):
             if value is None and "None" in kind:
                 pass
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"{f.name} must be a number, got {value!r}")
+                raise SwarmtrackError(f"{f.name} must be a number, got {value!r}")
             elif not math.isfinite(value) or abs(value) > 1e12:
-                raise ValueError(f"{f.name} must be a finite number of reasonable size, got {value!r}")
+                raise SwarmtrackError(f"{f.name} must be a finite number of reasonable size, got {value!r}")
             else:
                 value = float(value)
         typed[f.name] = value

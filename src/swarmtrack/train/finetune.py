@@ -22,6 +22,7 @@ from typing import Any
 
 import torch
 
+from ..errors import SwarmtrackError
 from .checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint, load_state
 
 
@@ -31,12 +32,12 @@ def resolve_source(source: str | Path) -> tuple[Path, Path]:
     if (path / "config.yaml").is_file():
         ckpt = latest_checkpoint(path)
         if ckpt is None:
-            raise ValueError(f"--init-from {source}: the run has no checkpoint yet")
+            raise SwarmtrackError(f"--init-from {source}: the run has no checkpoint yet")
         return path, ckpt
     run = path.parent.parent
     if path.parent.name == "checkpoints" and (run / "config.yaml").is_file() and (path / STATE_FILE).is_file():
         return run, path
-    raise ValueError(f"--init-from {source}: not a run folder, nor one of a run's checkpoints/step_* folders")
+    raise SwarmtrackError(f"--init-from {source}: not a run folder, nor one of a run's checkpoints/step_* folders")
 
 
 def describe_source(source: str | Path) -> dict[str, Any]:
@@ -59,20 +60,21 @@ def warm_start(learner: Any, init_from: dict[str, Any]) -> list[str]:
     fits (another learner, another width, or fixed-slot inputs on another swarm size)."""
     ckpt = Path(init_from["run"]) / "checkpoints" / init_from["checkpoint"]
     if not (ckpt / STATE_FILE).is_file():
-        raise ValueError(f"init_from: {ckpt} is gone; this run starts from its weights")
+        raise SwarmtrackError(f"init_from: {ckpt} is gone; this run starts from its weights")
     if hashlib.sha256((ckpt / STATE_FILE).read_bytes()).hexdigest() != init_from["sha256"]:
-        raise ValueError(f"init_from: {ckpt / STATE_FILE} has changed since this run recorded it")
+        raise SwarmtrackError(f"init_from: {ckpt / STATE_FILE} has changed since this run recorded it")
     saved = load_state(ckpt).get("learner")
     if not isinstance(saved, dict):
-        raise ValueError(f"init_from: {ckpt / STATE_FILE} holds no learner state")
+        raise SwarmtrackError(f"init_from: {ckpt / STATE_FILE} holds no learner state")
     if not fits(learner.actor, saved.get("actor")):
-        raise ValueError(f"init_from: the actor in {ckpt} does not fit this run's actor (another learner, "
-                         "hidden_dim or input settings, or fixed-slot inputs (encoder=slots) on another swarm size)")
+        raise SwarmtrackError(f"init_from: the actor in {ckpt} does not fit this run's actor (another learner, "
+                              "hidden_dim or input settings, or fixed-slot inputs (encoder=slots) on another "
+                              "swarm size)")
     copied = []
     for name, net in learner.networks.items():
         if fits(net, saved.get(name)):
             if any(not torch.isfinite(w).all() for w in saved[name].values()):
-                raise ValueError(f"init_from: {ckpt} has non-finite weights in {name}")
+                raise SwarmtrackError(f"init_from: {ckpt} has non-finite weights in {name}")
             net.load_state_dict(saved[name])
             copied.append(name)
     log_alpha = saved.get("log_alpha")
@@ -98,7 +100,7 @@ def fine_tune_spec(source: str | Path, settings: dict[str, Any], algo: str | Non
     trained = RunSpec.load(record["run"])
     algo = algo or trained.algo
     if algo_entry(algo).learner is not algo_entry(trained.algo).learner:
-        raise ValueError(f"--init-from {source}: that run trained {trained.algo}, whose weights {algo} cannot use")
+        raise SwarmtrackError(f"--init-from {source}: that run trained {trained.algo}, whose weights {algo} cannot use")
     env_settings = dict(trained.env_overrides) if scenario is None else {}
     return RunSpec.from_settings(algo, scenario or trained.scenario, seed, {**env_settings, **settings}, total_steps,
                                  init_from=record, learner_settings=dataclasses.asdict(trained.algo_config))

@@ -8,6 +8,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes, check_writable, open_append
 
 COLUMNS = ("env_steps", "episodes", "wall_time", "mean_return", "success_rate", "tracked_targets",
@@ -39,7 +40,7 @@ class RunLogger:
         self.purge_step = None if resume_steps is None else resume_steps + 1
         check_writable(self.path)  # before anything is written: no link or special file in the run
         if self.tb_dir.is_symlink() or (self.tb_dir.exists() and not self.tb_dir.is_dir()):
-            raise ValueError(f"{self.tb_dir} is a link or not a folder; event files go into a folder of the run")
+            raise SwarmtrackError(f"{self.tb_dir} is a link or not a folder; event files go into a folder of the run")
         if resume_steps is not None:
             self._truncate(resume_steps)
         elif not self.path.exists():
@@ -64,13 +65,13 @@ class RunLogger:
             with open(self.path, newline="") as f:
                 reader = csv.DictReader(f)
                 if reader.fieldnames is not None and tuple(reader.fieldnames) != COLUMNS:
-                    raise ValueError(f"{self.path} does not start with the metrics header ({COLUMNS[0]},...); "
-                                     "move it aside to resume")
+                    raise SwarmtrackError(f"{self.path} does not start with the metrics header ({COLUMNS[0]},...); "
+                                          "move it aside to resume")
                 try:
                     rows = [r for r in reader if r.get("env_steps") and int(r["env_steps"]) <= env_steps]
                 except ValueError:
-                    raise ValueError(f"{self.path} has a row whose env_steps is not a number; move it aside "
-                                     "to resume") from None
+                    raise SwarmtrackError(f"{self.path} has a row whose env_steps is not a number; move it aside "
+                                          "to resume") from None
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
         writer.writeheader()

@@ -21,10 +21,11 @@ import torch
 import yaml
 
 from ..algos import algo_entry
-from ..algos.base import EnvSpec
+from ..algos.base import EnvSpec, Learner
 from ..env.config import EnvConfig, make_config, ser_weight
 from ..env.core import VectorTrackingEnv
 from ..env.observations import ObsLayout
+from ..errors import SwarmtrackError
 from ..eval.evaluate import run_episodes
 from ..io import atomic_write_bytes, check_writable, open_append, provenance
 from ..nn.features import MEMORY_FEATURES
@@ -49,7 +50,7 @@ BOOKKEEPING_SETTINGS = frozenset({"total_steps", "eval_interval", "eval_episodes
                                   "keep_checkpoints", "save_buffer", "threads"})
 
 
-class RunBusyError(ValueError):
+class RunBusyError(SwarmtrackError):
     """Another live process is training this run folder."""
 
 
@@ -148,18 +149,18 @@ class RunSpec:
         over = split_overrides(settings, entry.config)
         unread = sorted(set(over.train) & OFF_POLICY_SETTINGS) if not entry.learner.off_policy else []
         if unread:
-            raise ValueError(f"{algo} learns from fresh episodes, not a replay buffer: it does not read "
-                             f"{', '.join(unread)}")
+            raise SwarmtrackError(f"{algo} learns from fresh episodes, not a replay buffer: it does not read "
+                                  f"{', '.join(unread)}")
         algo_cfg = build(entry.config, {**entry.overrides, **(learner_settings or {}), **over.algo})
         train_values = {**entry.train_overrides, **over.train}
         if total_steps is not None and "total_steps" in over.train:
-            raise ValueError("the budget is given twice (--steps and total_steps); give one of them")
+            raise SwarmtrackError("the budget is given twice (--steps and total_steps); give one of them")
         if total_steps is not None:
             train_values["total_steps"] = total_steps
         train_cfg = build(TrainConfig, train_values)
         env = make_config(scenario, **over.env)  # validate now, before anything is written
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+            raise SwarmtrackError(f"seed must be an integer in [0, 2**63), got {seed!r}")
         spec = cls(algo, scenario, seed, over.env, algo_cfg, train_cfg, init_from)
         check_memory(spec, env)
         return spec
@@ -168,7 +169,7 @@ class RunSpec:
     def load(cls, run_dir: Path) -> RunSpec:
         path = Path(run_dir) / "config.yaml"
         if not path.exists():
-            raise ValueError(f"{run_dir} is not a run folder (no config.yaml)")
+            raise SwarmtrackError(f"{run_dir} is not a run folder (no config.yaml)")
         try:
             record = yaml.safe_load(path.read_text())
             entry = algo_entry(record["algo"])
@@ -178,7 +179,7 @@ class RunSpec:
                        build(TrainConfig, _with_legacy(TrainConfig, record["train"], LEGACY_TRAIN_SETTINGS)),
                        record.get("init_from"))
         except (KeyError, TypeError, yaml.YAMLError) as exc:
-            raise ValueError(f"{path}: not a valid run config ({exc})") from None
+            raise SwarmtrackError(f"{path}: not a valid run config ({exc})") from None
 
 
 CONFIG_SECTIONS = frozenset({"algo", "scenario", "seed", "env_overrides", "env", "algo_config", "train", "provenance",
@@ -193,8 +194,8 @@ def check_record(path: Path, record: dict[str, Any], algo_config: type) -> None:
         unknown = sorted(set(values) - set(known))
         if unknown:
             where = "at the top" if section is None else f"in {section}"
-            raise ValueError(f"{path}: unknown key {unknown[0]!r} {where}; a run's config.yaml holds only what "
-                             "the run was started with")
+            raise SwarmtrackError(f"{path}: unknown key {unknown[0]!r} {where}; a run's config.yaml holds only what "
+                                  "the run was started with")
 
 
 def _with_legacy(config_type: type, saved: dict[str, Any], legacy: dict[str, Any]) -> dict[str, Any]:
@@ -207,7 +208,7 @@ def env_spec(cfg: EnvConfig) -> EnvSpec:
     return EnvSpec(cfg.n_uavs, cfg.n_actions, probe.obs_dim, probe.state_dim, cfg.episode_limit, cfg.n_targets, cfg)
 
 
-def make_learner(spec: RunSpec, env: EnvConfig | None = None):
+def make_learner(spec: RunSpec, env: EnvConfig | None = None) -> Learner:
     """The run's learner, built for its own environment or for ``env`` (acting elsewhere)."""
     entry = algo_entry(spec.algo)
     learner = entry.learner(env_spec(spec.env_config if env is None else env), spec.algo_config, seed=spec.seed)
@@ -235,7 +236,7 @@ def memory_needed(spec: RunSpec, env: EnvConfig) -> dict[str, int]:
 def check_memory(spec: RunSpec, env: EnvConfig) -> None:
     """Refuse, before anything is allocated or written, settings that would not fit this machine."""
     if spec.train.threads > MAX_THREADS:
-        raise ValueError(f"threads must be at most {MAX_THREADS}, got {spec.train.threads}")
+        raise SwarmtrackError(f"threads must be at most {MAX_THREADS}, got {spec.train.threads}")
     try:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not POSIX: no guard
@@ -243,19 +244,19 @@ def check_memory(spec: RunSpec, env: EnvConfig) -> None:
     need = memory_needed(spec, env)
     if sum(need.values()) > 0.8 * total:
         parts = ", ".join(f"{k} {v / 2**30:,.1f} GiB" for k, v in need.items())
-        raise ValueError(f"these settings need about {sum(need.values()) / 2**30:,.1f} GiB ({parts}); this machine "
-                         f"has {total / 2**30:,.1f} GiB. Lower buffer_size, num_envs, episode_limit, hidden_dim "
-                         "or the swarm's size")
+        raise SwarmtrackError(f"these settings need about {sum(need.values()) / 2**30:,.1f} GiB ({parts}); "
+                              f"this machine has {total / 2**30:,.1f} GiB. Lower buffer_size, num_envs, "
+                              "episode_limit, hidden_dim or the swarm's size")
 
 
 # what loading a checkpoint into learners and counters of another shape raises
 CHECKPOINT_MISMATCH = (KeyError, TypeError, RuntimeError, AttributeError, IndexError)
 
 
-def checkpoint_mismatch(ckpt: Path, run_dir: Path, exc: BaseException) -> ValueError:
+def checkpoint_mismatch(ckpt: Path, run_dir: Path, exc: BaseException) -> SwarmtrackError:
     """The one-line error for a checkpoint that does not fit its run's config.yaml."""
     message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    return ValueError(f"{ckpt} does not fit {Path(run_dir) / 'config.yaml'} (edited, or another run's?): {message}")
+    return SwarmtrackError(f"{ckpt} does not fit {Path(run_dir) / 'config.yaml'} (edited, or another run's?): {message}")
 
 
 def load_learner_state(learner: Any, state: dict[str, Any], ckpt: Path, actor_only: bool = False) -> None:
@@ -267,7 +268,7 @@ def load_learner_state(learner: Any, state: dict[str, Any], ckpt: Path, actor_on
         learner.load_state_dict(learner_state)
     for name, net in learner.networks.items():
         if any(not torch.isfinite(p).all() for p in net.state_dict().values() if torch.is_tensor(p)):
-            raise ValueError(f"{ckpt} has non-finite weights in {name} (corrupted, or training diverged)")
+            raise SwarmtrackError(f"{ckpt} has non-finite weights in {name} (corrupted, or training diverged)")
 
 
 def same_sizes(a: EnvConfig, b: EnvConfig) -> bool:
@@ -290,9 +291,9 @@ def check_portable(spec: RunSpec, env: EnvConfig, where: str) -> None:
         why = f"it chooses among {trained.n_actions} actions, not {env.n_actions}"
     if why:
         on = f"{spec.scenario}{' with overrides' if spec.env_overrides else ''}"
-        raise ValueError(f"the policy in {where} was trained with {trained.n_uavs} UAVs, {trained.n_targets} "
-                         f"targets and {trained.n_actions} actions ({on}); it cannot act with {env.n_uavs} UAVs, "
-                         f"{env.n_targets} targets and {env.n_actions} actions: {why}")
+        raise SwarmtrackError(f"the policy in {where} was trained with {trained.n_uavs} UAVs, {trained.n_targets} "
+                              f"targets and {trained.n_actions} actions ({on}); it cannot act with {env.n_uavs} UAVs, "
+                              f"{env.n_targets} targets and {env.n_actions} actions: {why}")
 
 
 class Run:
@@ -325,16 +326,16 @@ class Run:
     def create(cls, run_dir: Path, spec: RunSpec) -> Run:
         run_dir = Path(run_dir)
         if (run_dir / "config.yaml").exists() or (run_dir / "checkpoints").exists():
-            raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+            raise SwarmtrackError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
         stale = [name for name in ("metrics.csv", "resumes.jsonl", "tb") if (run_dir / name).exists()]
         if stale:
-            raise ValueError(f"{run_dir} holds {', '.join(stale)} of some other run; give an empty or new folder")
+            raise SwarmtrackError(f"{run_dir} holds {', '.join(stale)} of some other run; give an empty or new folder")
         existed = run_dir.exists()
         run_dir.mkdir(parents=True, exist_ok=True)
         had_lock = (run_dir / LOCK_FILE).exists()
         lock = lock_run_dir(run_dir)
         if (run_dir / "config.yaml").exists():  # another process created it between the check and the lock
-            raise ValueError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
+            raise SwarmtrackError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
 
         def abandon() -> None:  # a failed start leaves nothing behind: no run to block a retry, no folder
             lock.close()
@@ -348,7 +349,7 @@ class Run:
             run.start_from_source()
         except (MemoryError, RuntimeError, OverflowError) as exc:
             abandon()
-            raise ValueError(f"cannot start a run with these settings: {str(exc).splitlines()[0]}") from None
+            raise SwarmtrackError(f"cannot start a run with these settings: {str(exc).splitlines()[0]}") from None
         except ValueError:
             abandon()
             raise
@@ -386,12 +387,12 @@ class Run:
     def extended(run_dir: Path, spec: RunSpec, total_steps: int) -> RunSpec:
         """The spec with its end at ``total_steps``, which must not be below the steps already done."""
         if isinstance(total_steps, bool) or not isinstance(total_steps, int) or total_steps < 1:
-            raise ValueError(f"--steps must be a positive integer, got {total_steps!r}")
+            raise SwarmtrackError(f"--steps must be a positive integer, got {total_steps!r}")
         ckpt = latest_checkpoint(run_dir)
         done = checkpoint_steps(ckpt) if ckpt is not None else 0
         if total_steps < done:
-            raise ValueError(f"{run_dir} has already trained {done} steps; --steps {total_steps} would end it before "
-                             "that (a run is extended, never cut back)")
+            raise SwarmtrackError(f"{run_dir} has already trained {done} steps; --steps {total_steps} would end it "
+                                  "before that (a run is extended, never cut back)")
         return dataclasses.replace(spec, train=dataclasses.replace(spec.train, total_steps=total_steps))
 
     @staticmethod
@@ -413,8 +414,8 @@ class Run:
         copied = warm_start(self.learner, self.spec.init_from)
         recorded = self.spec.init_from.get("copied")
         if recorded is not None and recorded != copied:
-            raise ValueError(f"init_from: {self.spec.init_from['run']} no longer gives the networks this run "
-                             f"recorded ({', '.join(recorded)})")
+            raise SwarmtrackError(f"init_from: {self.spec.init_from['run']} no longer gives the networks this run "
+                                  f"recorded ({', '.join(recorded)})")
         self.spec = dataclasses.replace(self.spec, init_from={**self.spec.init_from, "copied": copied})
 
     def close(self) -> None:
@@ -471,9 +472,9 @@ class Run:
             import sys
 
             if s["buffer_saved"] and not self.allow_inexact:
-                raise ValueError(f"{ckpt} has lost its replay buffer ({BUFFER_FILE}): the run would continue with an "
-                                 "empty one, not as the uninterrupted run would; give --allow-inexact to resume so "
-                                 "anyway (resumes.jsonl records it)")
+                raise SwarmtrackError(f"{ckpt} has lost its replay buffer ({BUFFER_FILE}): the run would continue "
+                                      "with an empty one, not as the uninterrupted run would; give --allow-inexact "
+                                      "to resume so anyway (resumes.jsonl records it)")
             why = "was saved without it (save_buffer=false)" if not s["buffer_saved"] else f"has lost {BUFFER_FILE}"
             self.inexact = f"empty replay buffer: the checkpoint {why}"
             print(f"warning: {ckpt} {why}: training continues with an empty replay buffer, so not exactly as an "

@@ -256,7 +256,8 @@ CHECKPOINT_MISMATCH = (KeyError, TypeError, RuntimeError, AttributeError, IndexE
 def checkpoint_mismatch(ckpt: Path, run_dir: Path, exc: BaseException) -> SwarmtrackError:
     """The one-line error for a checkpoint that does not fit its run's config.yaml."""
     message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    return SwarmtrackError(f"{ckpt} does not fit {Path(run_dir) / 'config.yaml'} (edited, or another run's?): {message}")
+    return SwarmtrackError(f"{ckpt} does not fit {Path(run_dir) / 'config.yaml'} (edited, or another run's?): "
+                           f"{message}")
 
 
 def load_learner_state(learner: Any, state: dict[str, Any], ckpt: Path, actor_only: bool = False) -> None:

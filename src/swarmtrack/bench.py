@@ -42,6 +42,7 @@ import numpy as np
 
 from .errors import SwarmtrackError
 from .io import atomic_write_json, provenance
+from .tables import markdown_table
 
 EPISODE_STEPS = 100
 N_ACTION_SETS = 8  # distinct pre-generated action arrays, cycled
@@ -72,6 +73,24 @@ def _report(progress: Progress, row: dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- ours
+def _time_steps(step: Callable[[int], bool], reset: Callable[[], Any], seconds: float) -> tuple[int, float, int, float]:
+    """The one timing loop of every env measured: ``step(s)`` (s = steps so far; True when the episode
+    has ended, then ``reset()``) until ``seconds`` of wall time have passed; (steps, wall seconds,
+    resets, CPU seconds)."""
+    steps = resets = 0
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    end = t0 + seconds
+    while True:
+        if step(steps):
+            reset()
+            resets += 1
+        steps += 1
+        now = time.perf_counter()
+        if now >= end:
+            return steps, now - t0, resets, time.process_time() - c0
+
+
 def bench_core(scenario: str, num_envs: int, seconds: float) -> dict[str, Any]:
     """The batched core: B envs stepped at once with int64 [B, n] actions, reset when truncated."""
     from .env import vector_env
@@ -85,21 +104,8 @@ def bench_core(scenario: str, num_envs: int, seconds: float) -> dict[str, Any]:
     for i in range(WARMUP_STEPS):  # the first call compiles (or loads) the numba kernels
         env.step(acts[i % k])
     env.reset()
-    steps = resets = 0
-    c0 = time.process_time()
-    t0 = time.perf_counter()
-    end = t0 + seconds
-    while True:
-        _, _, _, truncated, _ = env.step(acts[steps % k])
-        steps += 1
-        if truncated[0]:
-            env.reset()
-            resets += 1
-        now = time.perf_counter()
-        if now >= end:
-            break
-    return _row("core", scenario, n, num_envs, steps, now - t0, resets,
-                time.process_time() - c0)
+    timed = _time_steps(lambda s: env.step(acts[s % k])[3][0], env.reset, seconds)
+    return _row("core", scenario, n, num_envs, *timed)
 
 
 def _dict_actions(agents: Sequence[str], n_actions: int) -> list[dict[str, int]]:
@@ -117,20 +123,12 @@ def _bench_parallel_env(env: Any, what: str, scenario: str, seconds: float) -> d
     for i in range(WARMUP_STEPS):
         env.step(acts[i % k])
     env.reset()
-    steps = resets = 0
-    c0 = time.process_time()
-    t0 = time.perf_counter()
-    end = t0 + seconds
-    while True:
-        env.step(acts[steps % k])
-        steps += 1
-        if not env.agents:
-            env.reset()
-            resets += 1
-        now = time.perf_counter()
-        if now >= end:
-            break
-    return _row(what, scenario, len(agents), 1, steps, now - t0, resets, time.process_time() - c0)
+
+    def step(s: int) -> bool:
+        env.step(acts[s % k])
+        return not env.agents
+
+    return _row(what, scenario, len(agents), 1, *_time_steps(step, env.reset, seconds))
 
 
 def bench_wrapper(scenario: str, seconds: float) -> dict[str, Any]:
@@ -178,23 +176,17 @@ def bench_vmas(n_agents: int, num_envs: int, seconds: float) -> dict[str, Any]:
         for i in range(WARMUP_STEPS):
             env.step(acts[i % k])
         env.reset()
-        steps = resets = t = 0
-        c0 = time.process_time()
-        t0 = time.perf_counter()
-        end = t0 + seconds
-        while True:
-            env.step(acts[steps % k])
-            steps += 1
-            t += 1
-            if t == EPISODE_STEPS:
-                env.reset()
-                resets += 1
-                t = 0
-            now = time.perf_counter()
-            if now >= end:
-                break
-    return _row("vmas", "simple_spread", n_agents, num_envs, steps, now - t0, resets,
-                time.process_time() - c0)
+
+        def step(s: int) -> bool:  # the episode ends every EPISODE_STEPS steps, reset or not
+            env.step(acts[s % k])
+            return (s + 1) % EPISODE_STEPS == 0
+
+        timed = _time_steps(step, env.reset, seconds)
+    return _row("vmas", "simple_spread", n_agents, num_envs, *timed)
+
+
+def _markdown_right(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    return markdown_table(header, rows, numbers_right=True)
 
 
 def _loadavg() -> list[float] | None:
@@ -363,12 +355,6 @@ def _ratio(a: float | None, b: float | None) -> str:
     return f"{r:.1f}x" if r >= 10 else f"{r:.2f}x"
 
 
-def _markdown(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---:" for _ in header) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
 def format_table(result: dict[str, Any]) -> str:
     """Two markdown tables of agent-steps/s: core vs VMAS by (agents, num_envs); wrapper vs mpe2."""
     rate: dict[tuple[str, int, int], float] = {}
@@ -383,13 +369,14 @@ def format_table(result: dict[str, Any]) -> str:
 
     peers = any(w in ("vmas", "mpe2") for (w, _, _) in rate)  # --no-peers: our columns only
     batched = sorted({(n, b) for (w, n, b) in rate if w in ("core", "vmas")})
-    t1 = _markdown(["agents", "num_envs", "swarmtrack core", "VMAS simple_spread", "core/VMAS"][: 5 if peers else 3],
-                   [[str(n), str(b), cell(get("core", n, b)), cell(get("vmas", n, b)),
-                     _ratio(get("core", n, b), get("vmas", n, b))][: 5 if peers else 3] for n, b in batched])
+    columns = 5 if peers else 3
+    t1 = _markdown_right(["agents", "num_envs", "swarmtrack core", "VMAS simple_spread", "core/VMAS"][:columns],
+                         [[str(n), str(b), cell(get("core", n, b)), cell(get("vmas", n, b)),
+                           _ratio(get("core", n, b), get("vmas", n, b))][:columns] for n, b in batched])
     single = sorted({n for (w, n, _) in rate if w in ("wrapper", "mpe2")})
-    t2 = _markdown(["agents", "swarmtrack wrapper", "mpe2 simple_spread", "wrapper/mpe2"][: 4 if peers else 2],
-                   [[str(n), cell(get("wrapper", n, 1)), cell(get("mpe2", n, 1)),
-                     _ratio(get("wrapper", n, 1), get("mpe2", n, 1))][: 4 if peers else 2] for n in single])
+    t2 = _markdown_right(["agents", "swarmtrack wrapper", "mpe2 simple_spread", "wrapper/mpe2"][: columns - 1],
+                         [[str(n), cell(get("wrapper", n, 1)), cell(get("mpe2", n, 1)),
+                           _ratio(get("wrapper", n, 1), get("mpe2", n, 1))][: columns - 1] for n in single])
     parts = ["Agent-steps per second, batched (one CPU thread each):", "", t1, "",
              "Agent-steps per second, PettingZoo ParallelEnv, one env:", "", t2]
     notes = [n for n in result.get("notes", []) if "not installed" in n or "not run" in n]
@@ -445,7 +432,7 @@ def format_update_table(rows: Sequence[dict[str, Any]]) -> str:
             for r in rows]
     head = f"FMASAC update, {rows[0]['batch_episodes']} episodes x {rows[0]['episode_steps']} steps, " \
            f"{rows[0]['scenario']}, one torch thread (median of repeats):\n\n"
-    return head + _markdown(["implementation", "time per update", "relative"], body)
+    return head + _markdown_right(["implementation", "time per update", "relative"], body)
 
 
 def write_bench(result: dict[str, Any], path: str | os.PathLike = "results/bench.json") -> Path:

@@ -14,20 +14,20 @@ from typing import Any
 import numpy as np
 
 from ..io import atomic_write_bytes, provenance
+from ..tables import markdown_table
 from .aggregate import PAPER_TABLE5, short_commit
 from .profiles import PRESET_SPAWN_FRACTION, Profile
 
 WHY = """\
-Why we fall short, as far as we know. The diagnosis, with the runs behind it, is in the README's
-"Learning" section; in short: the learners first learn to avoid the collision and boundary penalties
-and start to hold targets only late in the budget (figures 5 and 7 show where each one stands). For
-FMASAC the actor lags its critic: at the end of training it is far, in KL, from the softmax policy
-its critic implies (`scripts/actor_gap.py`). The paper does not say how many gradient steps it made
-per collected episode; we make 0.5 (on 64 replayed episodes each), a choice for CPU time, and 4x as
-many did not close the gap at an equal number of updates (`results/fmasac_3v3_update_budget.md`).
-The paper's code is not public and its environment was built on MPE, so its reward scale need not
-match ours: compare success rates and tracked targets, not returns. The oracle policy and the
-reachability bound (below) show how much of each scenario can be won at all."""
+Why rows fall short of the paper, as far as we know: docs/learning.md, with the runs behind it. In
+short, with the paper's settings (the `-paper` learners) the learners first learn to avoid the
+collision and boundary penalties and start to hold targets only late in the budget (figures 5 and 7
+show where each one stands); the project's defaults (body-frame inputs, a reachable entropy target,
+one update per episode, individual credit, target memory, entity-set encoders) are each measured
+against them in results/learning_ablation.md. The paper's code is not public and its environment
+was built on MPE, so its reward scale need not match ours: compare success rates and tracked
+targets, not returns. The oracle policy and the reachability bound (below) show how much of each
+scenario can be won at all."""
 
 
 def _pct(x: float) -> str:
@@ -89,22 +89,18 @@ def _history(out: str) -> list[str]:
         for c in calls)]
 
 
-def _markdown(header: list[str], rows: list[list[Any]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
-
-
 def _references(references: list[dict[str, Any]]) -> str:
     header = ["scenario", "spawn_fraction", "policy", "success rate", "tracked targets", "mean return", "bound"]
-    return _markdown(header,
+    return markdown_table(header,
                      [[r["scenario"], r["spawn_fraction"], r["policy"], _pct(r["success_rate"]), r["tracked_targets"],
                        r["mean_return"], _pct(r["reachability_bound"])] for r in references])
 
 
 def _spawn(spawn: list[dict[str, Any]]) -> str:
-    return _markdown(["spawn_fraction", "seed", "env steps", "success rate", "tracked targets", "mean return", "bound"],
-                     [[r["spawn_fraction"], r["seed"], f"{r['env_steps']:,}", _pct(r["success_rate"]),
-                       f"{r['tracked_targets']:.2f}", r["mean_return"], _pct(r["reachability_bound"])] for r in spawn])
+    header = ["spawn_fraction", "seed", "env steps", "success rate", "tracked targets", "mean return", "bound"]
+    return markdown_table(header, [[r["spawn_fraction"], r["seed"], f"{r['env_steps']:,}", _pct(r["success_rate"]),
+                                    f"{r['tracked_targets']:.2f}", r["mean_return"], _pct(r["reachability_bound"])]
+                                   for r in spawn])
 
 
 def _run_cells(runs) -> list[list[Any]]:
@@ -188,13 +184,13 @@ def write_report(profile: Profile, out: str, runs, rows: list[dict[str, str]], r
     parts += [f"![{p.stem}]({rel(p)})\n" for p in figures]
     parts += ["", "## Every finished run", "",
               "From `runs.csv`: the held-out evaluation of each run's final policy.", "",
-              _markdown(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
+              markdown_table(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
                          "training minutes", "commit"], _run_cells(runs))]
     if in_progress:
         parts += ["", "## Runs in progress", "",
                   "Evaluated at their latest checkpoint on the same held-out episodes (cached in "
                   "`checkpoint_evals/` of the grid); they count in Table 5 only for rows with no finished seed.",
-                  "", _markdown(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
+                  "", markdown_table(["run", "seed", "env steps", "success rate", "tracked targets", "mean return",
                                  "training minutes", "commit"], _run_cells(in_progress))]
     parts += ["", "## Pretrained policies", "",
               "The exported folder `<learner>_<scenario>/` (beside the grid's `runs/`, or where `--pretrained` "

@@ -1,0 +1,13 @@
+"""Markdown tables, as the reports and the benchmark write them."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], numbers_right: bool = False) -> str:
+    """A GitHub markdown table; ``numbers_right`` aligns every column to the right (tables of numbers)."""
+    rule = "---:" if numbers_right else "---"
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(rule for _ in header) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])

@@ -11,7 +11,7 @@ cached in ``runs/transfer/`` by run, checkpoint and scenario; nothing in the out
 
 ``finetune`` starts, or resumes, a run per finished 3v3 FMASAC set run and larger size in
 ``runs/finetune/`` (``swarmtrack train --init-from``: the 3v3 actor, critics and temperature, a fresh
-mixer, FINETUNE_STEPS steps of that size); the table shows those that have finished beside the
+mixer, FINETUNE_STEPS steps of that size, without the SER bonus); the table shows those that have finished beside the
 zero-shot policies.
 """
 
@@ -30,6 +30,9 @@ CACHE = ROOT / "runs" / "transfer"
 FINETUNE = ROOT / "runs" / "finetune"
 FINETUNE_STEPS = 100_500  # a tenth of the paper's 1,005,000
 FINETUNE_SCENARIOS = ("5v5", "10v10")
+# SER is an exploration bonus for a policy that starts from nothing; a fine-tuned one starts trained, and
+# with SER its first 1,000 episodes (all of FINETUNE_STEPS) would again be paid for spreading out
+FINETUNE_SETTINGS = ("use_ser=false",)
 FINETUNED = f"FMASAC, 3v3 then fine-tuned {FINETUNE_STEPS // 1000}k steps on the row's size"
 RESULTS = ROOT / "results"
 EPISODES = 100
@@ -78,7 +81,7 @@ def finetune() -> None:
             else:
                 command = [exe, "train", "--init-from", str(source), "--scenario", scenario, "--seed",
                            str(RunSpec.load(source).seed), "--steps", str(FINETUNE_STEPS), "--out", str(folder),
-                           "--no-progress"]
+                           "--no-progress", "--set", *FINETUNE_SETTINGS]
             print(f"fine-tuning {folder.name}", file=sys.stderr)
             subprocess.run(["nice", "-n", "19", *command], check=True)
 

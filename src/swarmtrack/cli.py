@@ -9,6 +9,7 @@ from typing import Any
 
 from .env.config import SCENARIOS, make_config
 from .errors import SwarmtrackError
+from .layout import EVAL_FILE
 
 
 class UsageError(SwarmtrackError):
@@ -99,7 +100,7 @@ def cmd_evaluate(args) -> int:
         raise UsageError(f"--violins must end in .png, got {args.violins!r}")
     policy, cfg, scenario, overrides, name = _policy(args)
     seed = EVAL_SEED if args.seed is None else args.seed
-    default = Path(args.run_dir) / "eval.json" if args.run_dir else Path("eval.json")
+    default = Path(args.run_dir) / EVAL_FILE if args.run_dir else Path(EVAL_FILE)
     out = Path(args.out) if args.out else default
     if not args.out and args.run_dir and default.exists():  # keep a run's own evaluation unless told
         import json

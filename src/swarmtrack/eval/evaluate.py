@@ -14,9 +14,8 @@ from ..env.config import EnvConfig
 from ..env.core import VectorTrackingEnv
 from ..env.metrics import EpisodeMetrics, EpisodeRecorder
 from ..errors import SwarmtrackError
+from ..layout import EVAL_SEED
 from ..policies.base import Policy
-
-EVAL_SEED = 12345
 
 
 def _world(env: VectorTrackingEnv, policy: Policy) -> dict[str, Any] | None:

@@ -12,11 +12,12 @@ import numpy as np
 
 from ..errors import SwarmtrackError
 from ..io import atomic_write_with
+from ..layout import METRICS_FILE
 
 
 def read_metrics(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
     """metrics.csv as columns of floats (empty cells are NaN)."""
-    with open(Path(run_dir) / "metrics.csv", newline="") as f:
+    with open(Path(run_dir) / METRICS_FILE, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
         raise SwarmtrackError(f"{run_dir}/metrics.csv has no rows yet")

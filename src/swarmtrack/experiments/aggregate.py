@@ -20,7 +20,8 @@ import yaml
 from ..errors import SwarmtrackError
 from ..eval.figures import read_metrics
 from ..io import atomic_write_bytes
-from .grid import TRACES_FILE, run_dir, status
+from ..layout import CONFIG_FILE, EVAL_FILE, METRICS_FILE, TRACES_FILE
+from .grid import run_dir, status
 from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS, SPAWN_SCENARIO, GridEntry, Profile
 from .stats import bootstrap_ci, iqm
 
@@ -75,7 +76,7 @@ def collect(profile: Profile, out: str) -> list[RunResult]:
         folder = run_dir(out, entry)
         if status(out, entry, profile) != "done":  # raises for a folder with other settings
             continue
-        found.append(RunResult(entry, folder, json.loads((folder / "eval.json").read_text()), read_metrics(folder),
+        found.append(RunResult(entry, folder, json.loads((folder / EVAL_FILE).read_text()), read_metrics(folder),
                                run_commits(folder)))
     return found
 
@@ -120,7 +121,7 @@ def run_commits(folder: Path) -> str:
     """The commit that started a run, then '+' and each other commit that resumed it."""
     from ..train.loop import RESUMES_FILE
 
-    config = yaml.safe_load((folder / "config.yaml").read_text())
+    config = yaml.safe_load((folder / CONFIG_FILE).read_text())
     commits = [str((config.get("provenance") or {}).get("commit"))]
     if (folder / RESUMES_FILE).exists():
         for line in filter(str.strip, (folder / RESUMES_FILE).read_text().splitlines()):
@@ -183,7 +184,7 @@ def run_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
              "train_minutes": round(r.train_minutes, 1), "commit": short_commit(r.commit)} for r in runs]
 
 
-RUN_RECORDS = ("config.yaml", "metrics.csv")  # and the held-out evaluation
+RUN_RECORDS = (CONFIG_FILE, METRICS_FILE)  # and the held-out evaluation
 
 
 CHECKPOINT_EVAL_RECORD = "checkpoint_eval.json"  # an in-progress run's archived evaluation, in place of eval.json
@@ -200,7 +201,7 @@ def archive_runs(runs: list[RunResult], dest: Path) -> list[Path]:
         for name in RUN_RECORDS:
             written.append(atomic_write_bytes(folder / name, (r.folder / name).read_bytes()))
         if r.finished:
-            written.append(atomic_write_bytes(folder / "eval.json", (r.folder / "eval.json").read_bytes()))
+            written.append(atomic_write_bytes(folder / EVAL_FILE, (r.folder / EVAL_FILE).read_bytes()))
             (folder / CHECKPOINT_EVAL_RECORD).unlink(missing_ok=True)
         else:
             written.append(atomic_write_bytes(folder / CHECKPOINT_EVAL_RECORD,

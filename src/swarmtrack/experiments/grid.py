@@ -16,10 +16,17 @@ from typing import Any
 import yaml
 
 from ..errors import SwarmtrackError
+from ..layout import (
+    CHECKPOINT_GLOB,
+    CHECKPOINTS_DIR,
+    CONFIG_FILE,
+    EVAL_FILE,
+    METRICS_FILE,
+    TRACES_FILE,
+)
 from .profiles import GridEntry, Profile
 
 EVAL_EPISODES = 100  # held-out greedy episodes per finished run (the paper's generalisation test)
-TRACES_FILE = "eval_traces.npz"  # per-step distances of those episodes, for figures 8 and 9
 
 
 def run_dir(out: str | os.PathLike, entry: GridEntry) -> Path:
@@ -49,18 +56,18 @@ def status(out: str | os.PathLike, entry: GridEntry, profile: Profile) -> str:
     A folder holding a different run (another profile's budget, other settings) raises ValueError
     rather than being mixed into this grid or overwritten."""
     folder = run_dir(out, entry)
-    config = folder / "config.yaml"
+    config = folder / CONFIG_FILE
     if not config.exists():
         return "new"
     if _without_provenance(config.read_text()) != _without_provenance(entry_spec(entry, profile).to_yaml()):
         raise SwarmtrackError(f"{folder} holds a run with other settings than profile {profile.name!r}; "
                               f"move it away or use another --out")
-    return "done" if (folder / "eval.json").exists() else "partial"
+    return "done" if (folder / EVAL_FILE).exists() else "partial"
 
 
 def steps_done(out: str | os.PathLike, entry: GridEntry) -> int:
     """Environment steps of the newest metrics.csv row (0 before the first evaluation)."""
-    path = run_dir(out, entry) / "metrics.csv"
+    path = run_dir(out, entry) / METRICS_FILE
     try:
         lines = path.read_text().strip().splitlines()
     except OSError:
@@ -97,7 +104,7 @@ def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> d
         evaluate_run(folder, seed=EVAL_SEED)  # still holding the folder: nobody resumes it meanwhile
         run.close()
     prune(folder)
-    result = json.loads((folder / "eval.json").read_text())
+    result = json.loads((folder / EVAL_FILE).read_text())
     return {"name": entry.name, "status": state, "seconds": time.perf_counter() - start,
             "success_rate": result["success_rate"], "mean_return": result["mean_return"]}
 
@@ -111,9 +118,9 @@ def prune(folder: Path) -> None:
     from ..train.checkpoint import BUFFER_FILE, latest_checkpoint
 
     final = latest_checkpoint(folder)
-    if final is None or not (folder / "eval.json").exists():
+    if final is None or not (folder / EVAL_FILE).exists():
         return
-    for ckpt in (folder / "checkpoints").glob("step_*"):
+    for ckpt in (folder / CHECKPOINTS_DIR).glob(CHECKPOINT_GLOB):
         if ckpt != final:
             shutil.rmtree(ckpt, ignore_errors=True)
     (final / BUFFER_FILE).unlink(missing_ok=True)
@@ -146,5 +153,5 @@ def evaluate_run(folder: Path, seed: int, episodes: int = EVAL_EPISODES) -> dict
     buf = io.BytesIO()
     np.savez_compressed(buf, **metrics.traces())
     atomic_write_bytes(folder / TRACES_FILE, buf.getvalue())
-    atomic_write_json(folder / "eval.json", result)  # last: its presence marks the run done
+    atomic_write_json(folder / EVAL_FILE, result)  # last: its presence marks the run done
     return result

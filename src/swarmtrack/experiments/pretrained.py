@@ -16,8 +16,8 @@ from typing import Any
 
 from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes
+from ..layout import CHECK_SEED, CHECKPOINTS_DIR, CONFIG_FILE, EVAL_FILE, LATEST_FILE, METRICS_FILE
 
-CHECK_SEED = 777  # new episodes for the check; the table's are evaluation seed 12345
 PRETRAINED_ALGOS = ("fmasac", "mappo")  # the paper's learner, and the strongest baseline here
 
 
@@ -30,24 +30,24 @@ def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
     from ..train.checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint
 
     ckpt = checkpoint or latest_checkpoint(run_folder)
-    if ckpt is None or (evaluation is None and not (run_folder / "eval.json").exists()):
+    if ckpt is None or (evaluation is None and not (run_folder / EVAL_FILE).exists()):
         raise SwarmtrackError(f"{run_folder} is not a finished, evaluated run")
     dest = Path(dest)
     tmp = dest.parent / f".{dest.name}.tmp"
     shutil.rmtree(tmp, ignore_errors=True)
-    (tmp / "checkpoints" / ckpt.name).mkdir(parents=True)
-    shutil.copy2(run_folder / "config.yaml", tmp / "config.yaml")
+    (tmp / CHECKPOINTS_DIR / ckpt.name).mkdir(parents=True)
+    shutil.copy2(run_folder / CONFIG_FILE, tmp / CONFIG_FILE)
     if evaluation is None:
-        shutil.copy2(run_folder / "metrics.csv", tmp / "metrics.csv")
-        shutil.copy2(run_folder / "eval.json", tmp / "eval.json")
+        shutil.copy2(run_folder / METRICS_FILE, tmp / METRICS_FILE)
+        shutil.copy2(run_folder / EVAL_FILE, tmp / EVAL_FILE)
     else:
         steps = checkpoint_steps(ckpt)
-        header, *rows = (run_folder / "metrics.csv").read_text().splitlines(keepends=True)
+        header, *rows = (run_folder / METRICS_FILE).read_text().splitlines(keepends=True)
         kept = [row for row in rows if float(row.split(",", 1)[0]) <= steps]
-        (tmp / "metrics.csv").write_text(header + "".join(kept))
-        (tmp / "eval.json").write_text(json.dumps(evaluation, indent=1) + "\n")
-    shutil.copy2(ckpt / STATE_FILE, tmp / "checkpoints" / ckpt.name / STATE_FILE)
-    (tmp / "checkpoints" / "latest").write_text(ckpt.name + "\n")
+        (tmp / METRICS_FILE).write_text(header + "".join(kept))
+        (tmp / EVAL_FILE).write_text(json.dumps(evaluation, indent=1) + "\n")
+    shutil.copy2(ckpt / STATE_FILE, tmp / CHECKPOINTS_DIR / ckpt.name / STATE_FILE)
+    (tmp / CHECKPOINTS_DIR / LATEST_FILE).write_text(ckpt.name + "\n")
     old = dest.parent / f".{dest.name}.old"
     shutil.rmtree(old, ignore_errors=True)
     if dest.exists():
@@ -68,7 +68,7 @@ def check_policy(folder: Path, episodes: int = 100, seed: int = CHECK_SEED) -> d
     spec, policy = load_trained_policy(folder, deterministic=True)
     fresh = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,
                      policy_name=str(folder), episodes=episodes, seed=seed)
-    table = json.loads((folder / "eval.json").read_text())
+    table = json.loads((folder / EVAL_FILE).read_text())
     return {"policy": folder.name, "scenario": spec.scenario, "algo": spec.algo, "seed": spec.seed,
             "settings": spec.settings_name(),
             "table_success": table["success_rate"], "table_episodes": table["episodes"],

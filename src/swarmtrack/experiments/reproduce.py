@@ -17,6 +17,7 @@ from typing import Any
 
 from ..errors import SwarmtrackError
 from ..io import open_append
+from ..layout import EVAL_FILE
 from .backends import BACKENDS, run_local, run_ray
 from .grid import prune, run_dir, status, steps_done
 from .profiles import GridEntry, get_profile
@@ -107,7 +108,7 @@ def grid_status(entries: list[GridEntry], profile, out: str) -> str:
         state = status(out, e, profile)
         counts[state] += 1
         if state == "done":
-            result = json.loads((run_dir(out, e) / "eval.json").read_text())
+            result = json.loads((run_dir(out, e) / EVAL_FILE).read_text())
             detail = (f"finished     held-out success {result['success_rate']:.3f}, "
                       f"mean return {result['mean_return']:.1f}")
         elif state == "partial":

@@ -18,9 +18,7 @@ import torch
 
 from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes
-
-STATE_FILE = "state.pt"
-BUFFER_FILE = "buffer.npz"
+from ..layout import BUFFER_FILE, CHECKPOINT_GLOB, CHECKPOINT_PREFIX, CHECKPOINTS_DIR, LATEST_FILE, STATE_FILE
 
 
 def _fsync_dir(path: Path) -> None:
@@ -31,7 +29,6 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-CHECKPOINT_PREFIX = "step_"
 
 
 def checkpoint_steps(checkpoint: Path) -> int:
@@ -40,7 +37,7 @@ def checkpoint_steps(checkpoint: Path) -> int:
 
 
 def save_checkpoint(run_dir: Path, env_steps: int, state: dict[str, Any], buffer=None, keep: int = 2) -> Path:
-    root = Path(run_dir) / "checkpoints"
+    root = Path(run_dir) / CHECKPOINTS_DIR
     root.mkdir(parents=True, exist_ok=True)
     final = root / f"{CHECKPOINT_PREFIX}{env_steps:09d}"
     tmp = root / f".{final.name}.tmp"
@@ -65,8 +62,8 @@ def save_checkpoint(run_dir: Path, env_steps: int, state: dict[str, Any], buffer
         shutil.rmtree(final)
     os.replace(tmp, final)
     _fsync_dir(root)
-    atomic_write_bytes(root / "latest", (final.name + "\n").encode())
-    older = sorted(p for p in root.glob("step_*") if p != final)
+    atomic_write_bytes(root / LATEST_FILE, (final.name + "\n").encode())
+    older = sorted(p for p in root.glob(CHECKPOINT_GLOB) if p != final)
     for old in older[: max(len(older) - (keep - 1), 0)]:  # keep the newest `keep`, this one included
         shutil.rmtree(old, ignore_errors=True)
     return final
@@ -74,16 +71,16 @@ def save_checkpoint(run_dir: Path, env_steps: int, state: dict[str, Any], buffer
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
     """The newest complete checkpoint folder, or None."""
-    root = Path(run_dir) / "checkpoints"
-    pointer = root / "latest"
+    root = Path(run_dir) / CHECKPOINTS_DIR
+    pointer = root / LATEST_FILE
     if pointer.exists():
         name = pointer.read_text().strip()
         candidate = root / name
         # only a checkpoint folder of this run: a name, not a path that leaves it (a garbled or hostile
         # pointer falls back to the newest complete checkpoint)
-        if Path(name).name == name and name.startswith("step_") and (candidate / STATE_FILE).exists():
+        if Path(name).name == name and name.startswith(CHECKPOINT_PREFIX) and (candidate / STATE_FILE).exists():
             return candidate
-    complete = sorted(p for p in root.glob("step_*") if (p / STATE_FILE).exists())
+    complete = sorted(p for p in root.glob(CHECKPOINT_GLOB) if (p / STATE_FILE).exists())
     return complete[-1] if complete else None
 
 

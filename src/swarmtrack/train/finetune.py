@@ -23,19 +23,20 @@ from typing import Any
 import torch
 
 from ..errors import SwarmtrackError
-from .checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint, load_state
+from ..layout import CHECKPOINTS_DIR, CONFIG_FILE, STATE_FILE
+from .checkpoint import checkpoint_steps, latest_checkpoint, load_state
 
 
 def resolve_source(source: str | Path) -> tuple[Path, Path]:
     """(run folder, checkpoint folder) of RUN_DIR (its latest checkpoint) or RUN_DIR/checkpoints/step_N."""
     path = Path(source)
-    if (path / "config.yaml").is_file():
+    if (path / CONFIG_FILE).is_file():
         ckpt = latest_checkpoint(path)
         if ckpt is None:
             raise SwarmtrackError(f"--init-from {source}: the run has no checkpoint yet")
         return path, ckpt
     run = path.parent.parent
-    if path.parent.name == "checkpoints" and (run / "config.yaml").is_file() and (path / STATE_FILE).is_file():
+    if path.parent.name == CHECKPOINTS_DIR and (run / CONFIG_FILE).is_file() and (path / STATE_FILE).is_file():
         return run, path
     raise SwarmtrackError(f"--init-from {source}: not a run folder, nor one of a run's checkpoints/step_* folders")
 
@@ -58,7 +59,7 @@ def warm_start(learner: Any, init_from: dict[str, Any]) -> list[str]:
     """Copy the source checkpoint's fitting networks (and temperature) into ``learner``; return the names
     copied. Raises ValueError when the file changed since it was recorded, or when not even the actor
     fits (another learner, another width, or fixed-slot inputs on another swarm size)."""
-    ckpt = Path(init_from["run"]) / "checkpoints" / init_from["checkpoint"]
+    ckpt = Path(init_from["run"]) / CHECKPOINTS_DIR / init_from["checkpoint"]
     if not (ckpt / STATE_FILE).is_file():
         raise SwarmtrackError(f"init_from: {ckpt} is gone; this run starts from its weights")
     if hashlib.sha256((ckpt / STATE_FILE).read_bytes()).hexdigest() != init_from["sha256"]:

@@ -10,6 +10,7 @@ from typing import Any
 
 from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes, check_writable, open_append
+from ..layout import METRICS_FILE, TB_DIR
 
 COLUMNS = ("env_steps", "episodes", "wall_time", "mean_return", "success_rate", "tracked_targets",
            "mean_uav_target_distance", "mean_uav_uav_distance", "train_return", "train_success_rate", "alpha",
@@ -35,8 +36,8 @@ class RunLogger:
     resume with nothing left to train adds no event file."""
 
     def __init__(self, run_dir: Path, resume_steps: int | None = None):
-        self.path = Path(run_dir) / "metrics.csv"
-        self.tb_dir = Path(run_dir) / "tb"
+        self.path = Path(run_dir) / METRICS_FILE
+        self.tb_dir = Path(run_dir) / TB_DIR
         self.purge_step = None if resume_steps is None else resume_steps + 1
         check_writable(self.path)  # before anything is written: no link or special file in the run
         if self.tb_dir.is_symlink() or (self.tb_dir.exists() and not self.tb_dir.is_dir()):

@@ -28,17 +28,24 @@ from ..env.observations import ObsLayout
 from ..errors import SwarmtrackError
 from ..eval.evaluate import run_episodes
 from ..io import atomic_write_bytes, check_writable, open_append, provenance
+from ..layout import (
+    BUFFER_FILE,
+    CHECKPOINTS_DIR,
+    CONFIG_FILE,
+    LOCK_FILE,
+    METRICS_FILE,
+    RESUMES_FILE,
+    TB_DIR,
+    VALIDATION_SEED,
+)
 from ..nn.features import MEMORY_FEATURES
 from .buffer import EpisodeBuffer
-from .checkpoint import BUFFER_FILE, checkpoint_steps, latest_checkpoint, load_state, save_checkpoint
+from .checkpoint import checkpoint_steps, latest_checkpoint, load_state, save_checkpoint
 from .config import TrainConfig, build, split_overrides
 from .logger import RunLogger
 from .rollout import collect_episodes
 
-VALIDATION_SEED = 54321  # evaluations during training; final held-out evaluations use EVAL_SEED
 TRAIN_WINDOW = 80  # episodes in the training success window (the paper's)
-RESUMES_FILE = "resumes.jsonl"
-LOCK_FILE = ".lock"  # held by the process training the run; the OS drops it when that process dies
 
 # Settings added to the learner configs after runs were saved without them: a config.yaml that lacks
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
@@ -167,7 +174,7 @@ class RunSpec:
 
     @classmethod
     def load(cls, run_dir: Path) -> RunSpec:
-        path = Path(run_dir) / "config.yaml"
+        path = Path(run_dir) / CONFIG_FILE
         if not path.exists():
             raise SwarmtrackError(f"{run_dir} is not a run folder (no config.yaml)")
         try:
@@ -326,16 +333,16 @@ class Run:
     @classmethod
     def create(cls, run_dir: Path, spec: RunSpec) -> Run:
         run_dir = Path(run_dir)
-        if (run_dir / "config.yaml").exists() or (run_dir / "checkpoints").exists():
+        if (run_dir / CONFIG_FILE).exists() or (run_dir / CHECKPOINTS_DIR).exists():
             raise SwarmtrackError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
-        stale = [name for name in ("metrics.csv", "resumes.jsonl", "tb") if (run_dir / name).exists()]
+        stale = [name for name in (METRICS_FILE, RESUMES_FILE, TB_DIR) if (run_dir / name).exists()]
         if stale:
             raise SwarmtrackError(f"{run_dir} holds {', '.join(stale)} of some other run; give an empty or new folder")
         existed = run_dir.exists()
         run_dir.mkdir(parents=True, exist_ok=True)
         had_lock = (run_dir / LOCK_FILE).exists()
         lock = lock_run_dir(run_dir)
-        if (run_dir / "config.yaml").exists():  # another process created it between the check and the lock
+        if (run_dir / CONFIG_FILE).exists():  # another process created it between the check and the lock
             raise SwarmtrackError(f"{run_dir} already holds a run; continue it with --resume {run_dir}")
 
         def abandon() -> None:  # a failed start leaves nothing behind: no run to block a retry, no folder
@@ -354,7 +361,7 @@ class Run:
         except ValueError:
             abandon()
             raise
-        atomic_write_bytes(run_dir / "config.yaml", run.spec.to_yaml().encode())
+        atomic_write_bytes(run_dir / CONFIG_FILE, run.spec.to_yaml().encode())
         run.lock, run.logger = lock, RunLogger(run_dir)
         return run
 
@@ -400,7 +407,7 @@ class Run:
     def write_total_steps(run_dir: Path, total_steps: int) -> None:
         """Set the run's end in config.yaml (only that value changes; the file keeps the commit that
         started the run)."""
-        path = Path(run_dir) / "config.yaml"
+        path = Path(run_dir) / CONFIG_FILE
         record = yaml.safe_load(path.read_text())
         record["train"]["total_steps"] = total_steps
         atomic_write_bytes(path, yaml.safe_dump(record, sort_keys=False).encode())

@@ -24,3 +24,50 @@ def test_ci_runs_exactly_the_readme_test_command():
     assert "swarmtrack" in main_job and "pytest" in tests
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert tests in ci
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """module -> the package modules it imports at its top level (imports inside functions are lazy)."""
+    import ast
+
+    root = Path(__file__).resolve().parents[1] / "src"
+    graph: dict[str, set[str]] = {}
+    for path in sorted((root / "swarmtrack").rglob("*.py")):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        is_package = parts[-1] == "__init__"
+        module = ".".join(parts[:-1] if is_package else parts)
+        package = module.split(".") if is_package else module.split(".")[:-1]
+        edges = graph.setdefault(module, set())
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.ImportFrom) and node.level:
+                base = package[: len(package) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+                names = [f"{target}.{a.name}" for a in node.names]
+                edges.update(n for n in names if (root / n.replace(".", "/")).with_suffix(".py").exists()
+                             or (root / n.replace(".", "/") / "__init__.py").exists())
+                edges.add(target)
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("swarmtrack"):
+                edges.add(node.module)
+        edges.discard(module)
+    return graph
+
+
+def test_the_package_imports_have_no_cycle():
+    graph = _import_graph()
+    state: dict[str, int] = {}
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if nxt not in graph:
+                continue
+            # a package's __init__ importing its own submodules is how packages are built, not a cycle
+            if state.get(nxt) == 1 and not node.startswith(nxt + "."):
+                raise AssertionError("import cycle: " + " -> ".join(path[path.index(nxt):] + [nxt]))
+            if nxt not in state:
+                visit(nxt, path + [nxt])
+        state[node] = 2
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])

@@ -10,139 +10,27 @@ from __future__ import annotations
 import csv
 import io
 import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ..errors import SwarmtrackError
-from ..eval.figures import read_metrics
-from ..io import atomic_write_bytes
-from ..layout import CONFIG_FILE, EVAL_FILE, METRICS_FILE, TRACES_FILE
-from .grid import run_dir, status
-from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS, SPAWN_SCENARIO, GridEntry, Profile
+from ..io import atomic_write_bytes, provenance
+from ..layout import CONFIG_FILE, EVAL_FILE, METRICS_FILE
+from . import figures, report
+from .evaluations import CHECKPOINT_EVALS, collect_in_progress, reference_rows
+from .pretrained import export_all
+from .profiles import ABLATIONS, LEARNERS, SPAWN_SCENARIO, Profile
+from .results import PAPER_TABLE5, RunResult, collect, representative, short_commit, table_runs
 from .stats import bootstrap_ci, iqm
 
-# Yue et al., Drones 2023, 7(3):150, Table 5: (mean reward, reward std, avg tracked targets, success rate).
-PAPER_TABLE5: dict[str, dict[str, tuple[float, float, float, float]]] = {
-    "3v3": {"fmasac": (172.63, 1.11, 3, 1.0), "masac": (144.54, 18.84, 2.44, 0.8125),
-            "mappo": (160.5, 1.26, 2.96, 0.9875), "maddpg": (154.28, 8.07, 1.05, 0.35)},
-    "5v5": {"fmasac": (315.23, 1.32, 4.88, 0.975), "masac": (289.72, 16.95, 4.19, 0.8375),
-            "mappo": (308.88, 1.45, 4.81, 0.9625), "maddpg": (124.36, 9.87, 1.56, 0.3125)},
-    "10v10": {"fmasac": (611.97, 1.64, 9.5, 0.95), "masac": (457.42, 23.63, 7.38, 0.7375),
-              "mappo": (543.83, 1.58, 8.63, 0.8625), "maddpg": (277.19, 13.42, 4.13, 0.4125)},
-}
 TABLE5_COLUMNS = ("scenario", "algo", "seeds", "env_steps", "mean_return", "return_std", "tracked_targets",
                   "success_rate", "success_ci95_low", "success_ci95_high", "reachability_bound",
                   # beyond the paper's columns (docs/formats.md): robust and interval statistics, and what made the row
                   "success_iqm", "mean_return_iqm", "return_ci95_low", "return_ci95_high", "seed_list",
                   "profile", "profile_steps", "train_minutes_per_run", "commit",
                   "state")  # 'finished', or 'in progress': no seed finished, running ones at their latest checkpoint
-REFERENCE_POLICIES = ("random", "greedy", "tracker", "oracle")
-
-
-@dataclass
-class RunResult:
-    entry: GridEntry
-    folder: Path
-    eval: dict[str, Any]
-    metrics: dict[str, np.ndarray]
-    commit: str
-    checkpoint: Path | None = None  # set for a run still training: the checkpoint it was evaluated at
-
-    @property
-    def finished(self) -> bool:
-        return self.checkpoint is None
-
-    @property
-    def env_steps(self) -> int:
-        from ..train.checkpoint import checkpoint_steps
-
-        return int(self.metrics["env_steps"][-1]) if self.finished else checkpoint_steps(self.checkpoint)
-
-    @property
-    def train_minutes(self) -> float:
-        """Training wall time up to the evaluated policy (the last metrics row at or before its checkpoint)."""
-        upto = np.flatnonzero(self.metrics["env_steps"] <= self.env_steps)
-        return float(self.metrics["wall_time"][upto[-1] if len(upto) else -1]) / 60
-
-
-def collect(profile: Profile, out: str) -> list[RunResult]:
-    """The grid's finished runs (those with an eval.json), in grid order."""
-    found = []
-    for entry in profile.entries():
-        folder = run_dir(out, entry)
-        if status(out, entry, profile) != "done":  # raises for a folder with other settings
-            continue
-        found.append(RunResult(entry, folder, json.loads((folder / EVAL_FILE).read_text()), read_metrics(folder),
-                               run_commits(folder)))
-    return found
-
-
-CHECKPOINT_EVALS = "checkpoint_evals"  # OUT/checkpoint_evals/<run>_step_<N>.json
-
-
-def collect_in_progress(profile: Profile, out: str, finished: list[RunResult]) -> list[RunResult]:
-    """The running seeds of each row of the paper's grid that has no finished seed yet, evaluated like a
-    finished run (greedy, the same 100 held-out episodes) at their latest checkpoint: what a grid still
-    training can already show, labelled as such. Each evaluation is cached by checkpoint under
-    OUT/checkpoint_evals/, outside the run folders, which belong to the training (an eval.json there
-    would mark the run done)."""
-    from ..eval import EVAL_SEED
-    from ..io import atomic_write_json
-    from ..train.checkpoint import latest_checkpoint
-    from .grid import heldout_evaluation
-
-    have = {(r.entry.scenario, r.entry.algo) for r in finished}
-    found = []
-    for entry in profile.entries():
-        if entry.is_spawn_variant or (entry.scenario, entry.algo) in have or status(out, entry, profile) != "partial":
-            continue
-        folder = run_dir(out, entry)
-        checkpoint = latest_checkpoint(folder)
-        if checkpoint is None:
-            continue
-        cache = Path(out) / CHECKPOINT_EVALS / f"{entry.name}_{checkpoint.name}.json"
-        if cache.exists():
-            result = json.loads(cache.read_text())
-        else:
-            try:
-                result, _ = heldout_evaluation(folder, EVAL_SEED, checkpoint=checkpoint)
-            except (OSError, ValueError):  # the training pruned that checkpoint meanwhile: next time
-                continue
-            atomic_write_json(cache, result)
-        found.append(RunResult(entry, folder, result, read_metrics(folder), run_commits(folder), checkpoint))
-    return found
-
-
-def run_commits(folder: Path) -> str:
-    """The commit that started a run, then '+' and each other commit that resumed it."""
-    from ..train.loop import RESUMES_FILE
-
-    config = yaml.safe_load((folder / CONFIG_FILE).read_text())
-    commits = [str((config.get("provenance") or {}).get("commit"))]
-    if (folder / RESUMES_FILE).exists():
-        for line in filter(str.strip, (folder / RESUMES_FILE).read_text().splitlines()):
-            commit = str(json.loads(line)["commit"])
-            if commit not in commits:
-                commits.append(commit)
-    return "+".join(commits)
-
-
-def table_runs(runs: list[RunResult]) -> dict[tuple[str, str], list[RunResult]]:
-    """Runs of the paper's grid (no spawn-fraction variants) by (scenario, algo), in grid order."""
-    rows: dict[tuple[str, str], list[RunResult]] = {}
-    for r in runs:
-        if not r.entry.is_spawn_variant:
-            rows.setdefault((r.entry.scenario, r.entry.algo), []).append(r)
-    return rows
-
-
-def short_commit(commit: str | None) -> str:
-    """12 hex digits of each '+'-joined commit, keeping the '-dirty' mark of a modified tree."""
-    return "+".join(c[:12] + ("-dirty" if c.endswith("-dirty") else "") for c in str(commit).split("+"))
 
 
 def _fmt(x: float, digits: int = 4) -> str:
@@ -217,30 +105,6 @@ def write_csv(path: Path, rows: list[dict[str, Any]], columns) -> Path:
     return atomic_write_bytes(path, buf.getvalue().encode())
 
 
-def reference_rows(scenarios, episodes: int = 100) -> list[dict[str, Any]]:
-    """random, greedy, tracker and oracle on each scenario's held-out episodes, and the reachability bound.
-
-    The spawn-fraction variants of the figure are included for 3v3."""
-    from ..env.config import make_config
-    from ..eval import EVAL_SEED, run_episodes
-    from ..policies import make_policy
-
-    variants = [(s, {}) for s in scenarios]
-    if SPAWN_SCENARIO in scenarios:
-        variants += [(SPAWN_SCENARIO, {"spawn_fraction": f}) for f in SPAWN_FRACTIONS if f != PRESET_SPAWN_FRACTION]
-    rows = []
-    for scenario, overrides in variants:
-        cfg = make_config(scenario, **overrides)
-        for name in REFERENCE_POLICIES:
-            m = run_episodes(make_policy(name, cfg, seed=0), cfg, episodes=episodes, seed=EVAL_SEED)
-            rows.append({"scenario": scenario, "spawn_fraction": cfg.spawn_fraction, "policy": name,
-                         "episodes": episodes, "mean_return": round(float(m.returns.mean()), 2),
-                         "success_rate": round(m.success_rate, 4),
-                         "tracked_targets": round(float(m.tracked_targets.mean()), 3),
-                         "reachability_bound": round(m.reachability_bound, 4)})
-    return rows
-
-
 def spawn_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
     """FMASAC trained (and evaluated) at each spawn fraction on 3v3, one row per run."""
     rows = []
@@ -254,25 +118,9 @@ def spawn_rows(runs: list[RunResult]) -> list[dict[str, Any]]:
     return sorted(rows, key=lambda row: (row["spawn_fraction"], row["seed"]))
 
 
-def representative(group: list[RunResult]) -> RunResult:
-    """The seed whose held-out success is the median of its row (the lower one for an even count):
-    the run whose policy stands for the row in figures 8 and 9 and in pretrained/."""
-    ordered = sorted(group, key=lambda r: (r.eval["success_rate"], r.eval["mean_return"]))
-    return ordered[(len(ordered) - 1) // 2]
-
-
-def load_traces(run: RunResult) -> dict[str, np.ndarray]:
-    with np.load(run.folder / TRACES_FILE, allow_pickle=False) as data:
-        return {k: data[k] for k in data.files}
-
-
 def aggregate(profile: Profile, out: str, results: str, pretrained: str | None = None) -> list[Path]:
     """Write everything under ``results`` (and the exported policies under ``pretrained``, if given);
     returns the paths written."""
-    from ..io import provenance
-    from . import figures, report
-    from .pretrained import export_all
-
     here = provenance()  # before anything is written: the outputs themselves would make the tree dirty
     results_dir = Path(results)
     runs = collect(profile, out)
@@ -301,5 +149,5 @@ def aggregate(profile: Profile, out: str, results: str, pretrained: str | None =
     return written
 
 
-__all__ = ["ABLATIONS", "LEARNERS", "PAPER_TABLE5", "TABLE5_COLUMNS", "aggregate", "collect", "collect_in_progress",
-           "representative"]
+__all__ = ["ABLATIONS", "CHECKPOINT_EVALS", "LEARNERS", "PAPER_TABLE5", "TABLE5_COLUMNS", "aggregate", "collect",
+           "collect_in_progress", "representative"]

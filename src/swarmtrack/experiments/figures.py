@@ -13,6 +13,7 @@ import numpy as np
 
 from ..eval.figures import new_figure, plot_episode_distances, plot_test_episodes, range_lines, range_marks, save_png
 from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS
+from .results import PAPER_TABLE5, load_traces, representative
 from .stats import bootstrap_ci
 
 
@@ -90,7 +91,6 @@ def by_scenario(grouped, references: list[dict[str, Any]], path: Path) -> Path |
     """Figure 10: tracked targets and success rate against swarm size, per learner (95% interval over seeds),
     the paper's Table 5 beside them (hollow), and greedy and oracle on every scenario, run or not."""
     from ..env.config import make_config
-    from .aggregate import PAPER_TABLE5
 
     scenarios = list(dict.fromkeys([s for s, _ in grouped] + [r["scenario"] for r in references]))
     if not grouped:
@@ -160,7 +160,6 @@ def spawn_fraction(spawn: list[dict[str, Any]], references: list[dict[str, Any]]
 
 def grid_figures(grouped, references, spawn, results: Path) -> list[Path]:
     from ..env.config import make_config
-    from .aggregate import load_traces, representative
 
     scenarios = list(dict.fromkeys(s for s, _ in grouped))
     made = [

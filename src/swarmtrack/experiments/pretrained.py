@@ -17,6 +17,7 @@ from typing import Any
 from ..errors import SwarmtrackError
 from ..io import atomic_write_bytes
 from ..layout import CHECK_SEED, CHECKPOINTS_DIR, CONFIG_FILE, EVAL_FILE, LATEST_FILE, METRICS_FILE
+from .results import representative
 
 PRETRAINED_ALGOS = ("fmasac", "mappo")  # the paper's learner, and the strongest baseline here
 
@@ -79,7 +80,6 @@ def check_policy(folder: Path, episodes: int = 100, seed: int = CHECK_SEED) -> d
 
 def export_all(grouped, dest_root: Path) -> list[Path]:
     """The median seed of every (scenario, algo in PRETRAINED_ALGOS) row, and pretrained/README.md."""
-    from .aggregate import representative
 
     dest_root = Path(dest_root)
     checks, written = [], []

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..io import atomic_write_bytes, provenance
 from ..tables import markdown_table
-from .aggregate import PAPER_TABLE5, short_commit
 from .profiles import PRESET_SPAWN_FRACTION, Profile
+from .results import HISTORY_FILE, PAPER_TABLE5, short_commit
 
 WHY = """\
 Why rows fall short of the paper, as far as we know: docs/learning.md, with the runs behind it. In
@@ -76,7 +76,6 @@ def _history(out: str) -> list[str]:
     """The invocations recorded in OUT/history.jsonl (older grids may predate the record)."""
     import json
 
-    from .reproduce import HISTORY_FILE
 
     path = Path(out) / HISTORY_FILE
     if not path.exists():

@@ -18,9 +18,11 @@ from typing import Any
 from ..errors import SwarmtrackError
 from ..io import open_append
 from ..layout import EVAL_FILE
+from .aggregate import aggregate
 from .backends import BACKENDS, run_local, run_ray
 from .grid import prune, run_dir, status, steps_done
 from .profiles import GridEntry, get_profile
+from .results import HISTORY_FILE
 
 STAGES = ("all", "train", "aggregate", "status")
 
@@ -123,7 +125,6 @@ def grid_status(entries: list[GridEntry], profile, out: str) -> str:
     return "\n".join([head, *lines])
 
 
-HISTORY_FILE = "history.jsonl"
 
 
 def record_invocation(out: str, settings: dict[str, Any]) -> None:
@@ -170,7 +171,6 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
             print(f"swarmtrack: run {entry.name} failed:", file=sys.stderr)
             traceback.print_exception(error, file=sys.stderr)
     if stage in ("all", "aggregate"):
-        from .aggregate import aggregate
 
         written = aggregate(profile, out, results or str(Path(out) / "results"),
                             pretrained or str(Path(out) / "pretrained"))

@@ -219,3 +219,19 @@ def test_corrupted_run_folders_are_one_line_and_exit_2(run, capsys):
     torch.save([1, 2], ckpt / "state.pt")
     assert main(["evaluate", str(run), "--episodes", "2", "--out", str(run / "z.json")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_full_disk_names_the_file_and_keeps_the_old_one(tmp_path, monkeypatch):
+    import errno
+
+    target = tmp_path / "eval.json"
+    target.write_text("the old evaluation")
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError, match=f"cannot write {target}: No space left on device") as info:
+        atomic_write_bytes(target, b"new")
+    assert info.value.errno == errno.ENOSPC
+    assert target.read_text() == "the old evaluation" and [p.name for p in tmp_path.iterdir()] == ["eval.json"]

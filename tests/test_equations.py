@@ -55,6 +55,12 @@ def test_heading_rate_of_each_action():
     np.testing.assert_allclose(heading_rates(make_config(n_actions=2)), [-PI / 6, PI / 6])
     r7 = heading_rates(make_config(n_actions=7))
     assert r7[3] == 0 and r7[0] == pytest.approx(-PI / 6) and r7[6] == pytest.approx(PI / 6)
+    # the rate the environment applies is the same function: one step of action k turns by rate_k dt
+    env = vector_env(CFG, num_envs=1)
+    for k, rate in enumerate(heading_rates(CFG)):
+        env.reset(options={"uav_xy": [[1000.0, 1000.0]] * 3, "uav_heading": [0.0] * 3})
+        env.step(np.full((1, 3), k))
+        assert env.snapshot()["uav_heading"][0, 0] == pytest.approx(rate * CFG.dt, abs=1e-15)
 
 
 # ---------------------------------------------------------------- step 2: UAV motion

@@ -48,10 +48,9 @@ def _params(cfg: EnvConfig) -> np.ndarray:
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi), leaving angles already inside untouched (bit for bit)."""
-    wrapped = (angle + np.pi) % (2 * np.pi) - np.pi
-    wrapped = np.where(wrapped >= np.pi, wrapped - 2 * np.pi, wrapped)
-    return np.where((angle >= -np.pi) & (angle < np.pi), angle, wrapped)
+    """Wrap to [-pi, pi), leaving angles already inside untouched (bit for bit): the kernels' wrap."""
+    angle = np.asarray(angle, dtype=np.float64)
+    return K.wrap_angles(np.ascontiguousarray(angle)).reshape(angle.shape)
 
 
 def check_seed(seed: Any) -> int:

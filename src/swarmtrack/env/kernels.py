@@ -67,6 +67,16 @@ def wrap_angle(a):
     return r
 
 
+@njit(cache=True)
+def wrap_angles(angles):
+    """``wrap_angle`` of every element of a float64 array (any shape): the one wrap the package uses."""
+    out = np.empty_like(angles)
+    flat_in, flat_out = angles.reshape(-1), out.reshape(-1)
+    for i in range(flat_in.size):
+        flat_out[i] = wrap_angle(flat_in[i])
+    return out
+
+
 @njit(cache=True, inline="always")
 def clip(x, lo, hi):
     return min(max(x, lo), hi)

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..env.config import EnvConfig
 from ..env.core import wrap_angle
+from ..env.kernels import heading_rate
 
 
 class Policy(Protocol):
@@ -27,9 +28,8 @@ class Policy(Protocol):
 
 
 def heading_rates(cfg: EnvConfig) -> np.ndarray:
-    """[N_a]: the heading rate of each action (spec step 1)."""
-    k = np.arange(cfg.n_actions)
-    return (2.0 * (k + 1) - cfg.n_actions - 1.0) / (cfg.n_actions - 1.0) * cfg.max_turn_rate
+    """[N_a]: the heading rate of each action (model step 1), from the kernel that steps the UAVs."""
+    return heading_rate(np.arange(cfg.n_actions), cfg.n_actions, cfg.max_turn_rate)
 
 
 def steer(heading: np.ndarray, desired: np.ndarray, cfg: EnvConfig) -> np.ndarray:

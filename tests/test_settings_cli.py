@@ -86,3 +86,25 @@ def test_train_names_the_real_swarm_warns_before_the_first_update_and_its_bar_en
     assert "training stops at 60 steps, after whole rollouts of 30" in err
     assert "first update comes after 120 steps" in err and "will not learn" in err
     assert "60.0/60.0" in err and "train_success=" in err and "sps=" not in err
+
+
+def test_build_checks_every_field_by_its_declared_type():
+    from dataclasses import dataclass
+
+    from swarmtrack.train.config import build
+
+    @dataclass(frozen=True)
+    class Settings:
+        steps: int | None = None
+        rate: float | None = 0.5
+        name: str = "x"
+        on: bool = False
+
+    assert build(Settings, {"steps": 3.0, "rate": 1, "on": 1}) == Settings(steps=3, rate=1.0, on=True)
+    assert build(Settings, {"steps": None, "rate": None}) == Settings(steps=None, rate=None)
+    for values, why in (({"steps": "abc"}, "steps must be an integer"), ({"steps": 2.5}, "steps must be an integer"),
+                        ({"rate": "fast"}, "rate must be a number"), ({"rate": float("inf")}, "rate must be a finite"),
+                        ({"name": 3}, "name must be a word"), ({"name": None}, "name cannot be none"),
+                        ({"on": 2}, "on must be true or false")):
+        with pytest.raises(ValueError, match=why):
+            build(Settings, values)

@@ -9,9 +9,12 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import types
+import typing
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from ..env.config import MAX_MAGNITUDE
 from ..env.config import PARAMETERS as ENV_PARAMETERS
 from ..errors import SwarmtrackError
 
@@ -103,34 +106,46 @@ def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
     return out
 
 
+def typed_value(name: str, value: Any, kind: Any) -> Any:
+    """``value`` as a field of type ``kind`` holds it (ints for ints, numbers for floats, 1/0 for a
+    switch, None where the type allows it), or SwarmtrackError naming the field."""
+    options = typing.get_args(kind) if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Union \
+        else (kind,)
+    if value is None:
+        if type(None) in options:
+            return None
+        raise SwarmtrackError(f"{name} cannot be none")
+    kinds = [k for k in options if k is not type(None)]
+    if bool in kinds:
+        if type(value) is int and value in (0, 1):  # --set flag=1 / flag=0
+            return bool(value)
+        if isinstance(value, bool):
+            return value
+        raise SwarmtrackError(f"{name} must be true or false, got {value!r}")
+    if int in kinds:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SwarmtrackError(f"{name} must be an integer, got {value!r}")
+        return value
+    if float in kinds:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SwarmtrackError(f"{name} must be a number, got {value!r}")
+        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
+            raise SwarmtrackError(f"{name} must be a finite number of reasonable size, got {value!r}")
+        return float(value)
+    if str in kinds and not isinstance(value, str):
+        raise SwarmtrackError(f"{name} must be a word, got {value!r}")
+    return value
+
+
 def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
-    """A config dataclass from overrides, with types checked (ints for ints, numbers for floats)."""
+    """A config dataclass from overrides, each value checked against its field's declared type
+    (``typed_value``), then against the dataclass's own ranges (``__post_init__``)."""
     base = base if base is not None else config_type()
-    typed = {}
-    for f in fields(config_type):
-        if f.name not in values:
-            continue
-        value, kind = values[f.name], str(f.type)
-        if kind == "bool":
-            if type(value) is int and value in (0, 1):  # --set flag=1 / flag=0
-                value = bool(value)
-            if not isinstance(value, bool):
-                raise SwarmtrackError(f"{f.name} must be true or false, got {value!r}")
-        elif kind == "int":
-            if isinstance(value, float) and value.is_integer():
-                value = int(value)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise SwarmtrackError(f"{f.name} must be an integer, got {value!r}")
-        elif kind.startswith("float"):
-            if value is None and "None" in kind:
-                pass
-            elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise SwarmtrackError(f"{f.name} must be a number, got {value!r}")
-            elif not math.isfinite(value) or abs(value) > 1e12:
-                raise SwarmtrackError(f"{f.name} must be a finite number of reasonable size, got {value!r}")
-            else:
-                value = float(value)
-        typed[f.name] = value
+    hints = typing.get_type_hints(config_type)
+    typed = {f.name: typed_value(f.name, values[f.name], hints[f.name]) for f in fields(config_type)
+             if f.name in values}
     return dataclasses.replace(base, **typed)
 
 

@@ -167,12 +167,17 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SCENARIOS}
     lines = ["# Zero-shot transfer across swarm sizes", "",
              "Made by `python scripts/transfer.py`. Success rate (and distinct targets tracked) on the same 100 "
-             "held-out episodes per scenario (seed 12345), the policy's most likely action. The learned policies "
+             "held-out episodes per scenario (seed 12345), the policy's most likely action. The zero-shot policies "
              "were trained on 3v3 only, with entity-set networks (`--set encoder=sets target_memory=true`), and "
-             "act unchanged on every row: one set of weights for any number of UAVs and targets. Each learned "
+             "act unchanged on every row: one set of weights for any number of UAVs and targets. The fine-tuned "
+             f"column starts from such a policy and trains {FINETUNE_STEPS:,} steps on the row's own size "
+             "(`train --init-from`, without the SER bonus; `python scripts/transfer.py finetune`). Each learned "
              "cell is the mean over seeds, then each seed.", ""]
     for label, s in steps.items():
         lines.append(f"- {label}: seeds' checkpoints at {', '.join(f'{x:,}' for x in s)} steps.")
+    if FINETUNED in rows:
+        tuned = ", ".join(f"{scen} ({len(r)} seed{'s' if len(r) > 1 else ''})" for scen, r in rows[FINETUNED].items())
+        lines.append(f"- {FINETUNED}: {tuned}, each from the 3v3 seed of the same number at its last checkpoint.")
     header = ["scenario", "bound", *rows.keys()]
     lines += ["", "Success rate:", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for scen in SCENARIOS:

@@ -195,18 +195,23 @@ def heldout(folder: Path, ckpt: Path) -> dict:
     from swarmtrack.eval import EVAL_SEED, run_episodes
     from swarmtrack.train import load_trained_policy
 
+    import hashlib
+
+    from swarmtrack.io import atomic_write_bytes
+
     cache = RUNS / "evals" / f"{folder.name}_{ckpt.name}.json"
+    digest = hashlib.sha256((ckpt / "state.pt").read_bytes()).hexdigest()  # a folder trained again is not reused
     if cache.exists():
         cached = json.loads(cache.read_text())
-        if "tracked_targets" in cached:  # older caches lack it: evaluated again below
+        if "tracked_targets" in cached and cached.get("sha256", digest) == digest:  # older caches lack both
+            if "sha256" not in cached:  # from before the hash was kept: record the checkpoint it belongs to
+                atomic_write_bytes(cache, json.dumps({**cached, "sha256": digest}).encode())
             return cached
     spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
     m = run_episodes(policy, spec.env_config, episodes=100, seed=EVAL_SEED)
     out = {"success": m.success_rate, "return": float(m.returns.mean()),
-           "tracked_targets": float(m.tracked_targets.mean())}
+           "tracked_targets": float(m.tracked_targets.mean()), "sha256": digest}
     cache.parent.mkdir(parents=True, exist_ok=True)
-    from swarmtrack.io import atomic_write_bytes
-
     atomic_write_bytes(cache, json.dumps(out).encode())
     return out
 

@@ -192,12 +192,11 @@ def checkpoint_at(folder: Path, milestone: int) -> Path | None:
 
 def heldout(folder: Path, ckpt: Path) -> dict:
     """Success and return of a checkpoint on the held-out episodes, cached beside the run folder."""
-    from swarmtrack.eval import EVAL_SEED, run_episodes
-    from swarmtrack.train import load_trained_policy
-
     import hashlib
 
+    from swarmtrack.eval import EVAL_SEED, run_episodes
     from swarmtrack.io import atomic_write_bytes
+    from swarmtrack.train import load_trained_policy
 
     cache = RUNS / "evals" / f"{folder.name}_{ckpt.name}.json"
     digest = hashlib.sha256((ckpt / "state.pt").read_bytes()).hexdigest()  # a folder trained again is not reused

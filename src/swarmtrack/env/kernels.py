@@ -19,6 +19,15 @@ from numba import njit
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 
+# The observation and global-state layout (documented in observations.py, which reads these): values
+# per block. Defined here, in the kernels' own module, because numba compiles module globals in as
+# constants and its on-disk cache only notices changes to this file.
+OWN_FEATURES = 4  # x, y, cos, sin of the observer
+TARGET_FEATURES = 5  # per target slot: present, dx, dy, vx, vy
+UAV_FEATURES = 6  # per neighbour slot: present, dx, dy, cos, sin, last rate
+UAV_STATE_FEATURES = 5  # per UAV in the state: x, y, cos, sin, last rate
+TARGET_STATE_FEATURES = 4  # per target in the state: x, y, cos, sin
+
 # Parameter vector layout (see VectorTrackingEnv._params): one float64 array instead of 15 arguments.
 P_MAP, P_OBS, P_COMM, P_SAFE, P_V, P_AMAX, P_VT, P_WT, P_DT, P_SER_D, P_BSCALE, P_MOTION, P_NA = range(13)
 N_PARAMS = 13
@@ -256,8 +265,8 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
     v, vt, amax = p[P_V], p[P_VT], p[P_AMAX]
     d_o2, d_c2 = d_o * d_o, d_c * d_c  # compare squared distances: no sqrt per pair
     half = 0.5 * L
-    t0 = 4
-    u0 = t0 + 5 * m
+    t0 = OWN_FEATURES
+    u0 = t0 + TARGET_FEATURES * m
     for b in range(B):
         for i in range(n):
             ux, uy, phi = uav_xy[b, i, 0], uav_xy[b, i, 1], uav_heading[b, i]
@@ -267,7 +276,7 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
             o[2] = math.cos(phi)
             o[3] = math.sin(phi)
             for k in range(m):
-                base = t0 + 5 * k
+                base = t0 + TARGET_FEATURES * k
                 dx, dy = target_xy[b, k, 0] - ux, target_xy[b, k, 1] - uy
                 if dx * dx + dy * dy <= d_o2:
                     psi = target_heading[b, k]
@@ -277,13 +286,13 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
                     o[base + 3] = vt * math.cos(psi) / v
                     o[base + 4] = vt * math.sin(psi) / v
                 else:
-                    for q in range(5):
+                    for q in range(TARGET_FEATURES):
                         o[base + q] = 0.0
             slot = 0
             for j in range(n):
                 if j == i:
                     continue
-                base = u0 + 6 * slot
+                base = u0 + UAV_FEATURES * slot
                 slot += 1
                 dx, dy = uav_xy[b, j, 0] - ux, uav_xy[b, j, 1] - uy
                 if dx * dx + dy * dy <= d_c2:
@@ -295,7 +304,7 @@ def observe(uav_xy, uav_heading, last_rate, target_xy, target_heading, p, obs):
                     o[base + 4] = math.sin(pj)
                     o[base + 5] = last_rate[b, j] / amax
                 else:
-                    for q in range(6):
+                    for q in range(UAV_FEATURES):
                         o[base + q] = 0.0
 
 
@@ -314,11 +323,11 @@ def global_state(uav_xy, uav_heading, last_rate, target_xy, target_heading, time
             out[b, q + 2] = math.cos(uav_heading[b, i])
             out[b, q + 3] = math.sin(uav_heading[b, i])
             out[b, q + 4] = last_rate[b, i] / amax
-            q += 5
+            q += UAV_STATE_FEATURES
         for k in range(m):
             out[b, q] = (target_xy[b, k, 0] - half) / half
             out[b, q + 1] = (target_xy[b, k, 1] - half) / half
             out[b, q + 2] = math.cos(target_heading[b, k])
             out[b, q + 3] = math.sin(target_heading[b, k])
-            q += 4
+            q += TARGET_STATE_FEATURES
         out[b, q] = time_fraction

@@ -31,12 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import EnvConfig
-
-OWN_FEATURES = 4
-TARGET_FEATURES = 5
-UAV_FEATURES = 6
-UAV_STATE_FEATURES = 5
-TARGET_STATE_FEATURES = 4
+from .kernels import (  # the values per block, defined once, where the kernels that write them compile them in
+    OWN_FEATURES,
+    TARGET_FEATURES,
+    TARGET_STATE_FEATURES,
+    UAV_FEATURES,
+    UAV_STATE_FEATURES,
+)
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ from helpers import same
 from swarmtrack.cli import main
 from swarmtrack.train import Run, RunSpec
 from swarmtrack.train.checkpoint import latest_checkpoint, load_state
-from swarmtrack.train.finetune import fine_tune_spec
 
 TINY = ["episode_limit=10", "num_envs=2", "batch_size=4", "buffer_size=50", "eval_interval=20", "eval_episodes=2",
         "checkpoint_interval=20"]
@@ -30,7 +29,7 @@ def weights(state: dict, name: str) -> list[torch.Tensor]:
 
 
 def test_another_swarm_size_keeps_the_agent_networks_and_temperature_and_a_fresh_mixer(source, tmp_path):
-    spec = fine_tune_spec(source, {"n_uavs": 3, "n_targets": 3}, total_steps=20)
+    spec = RunSpec.fine_tuned(source, {"n_uavs": 3, "n_targets": 3}, total_steps=20)
     assert spec.algo == "fmasac" and spec.algo_config.hidden_dim == 8 and spec.algo_config.encoder == "sets"
     run = Run.create(tmp_path / "ft", spec)
     saved = load_state(latest_checkpoint(source))
@@ -49,7 +48,7 @@ def test_another_swarm_size_keeps_the_agent_networks_and_temperature_and_a_fresh
 
 def test_the_same_size_copies_every_network_and_a_named_checkpoint_is_used(source, tmp_path):
     first = source / "checkpoints" / "step_000000020"
-    spec = fine_tune_spec(first, {}, total_steps=20)
+    spec = RunSpec.fine_tuned(first, {}, total_steps=20)
     run = Run.create(tmp_path / "ft", spec)
     assert set(run.spec.init_from["copied"]) == {*run.learner.networks, "temperature"}
     assert same(list(run.learner.mixer.state_dict().values()), weights(load_state(first), "mixer"))
@@ -59,7 +58,7 @@ def test_the_same_size_copies_every_network_and_a_named_checkpoint_is_used(sourc
 
 
 def test_a_resume_before_the_first_checkpoint_starts_from_the_source_again(source, tmp_path):
-    run = Run.create(tmp_path / "ft", fine_tune_spec(source, {"n_uavs": 3}, total_steps=20))
+    run = Run.create(tmp_path / "ft", RunSpec.fine_tuned(source, {"n_uavs": 3}, total_steps=20))
     run.close()  # killed before any checkpoint
     again = Run.resume(tmp_path / "ft")
     assert again.env_steps == 0
@@ -73,7 +72,7 @@ def test_a_changed_source_file_is_refused_on_restart(source, tmp_path):
 
     copy = tmp_path / "copy"
     shutil.copytree(source, copy)
-    run = Run.create(tmp_path / "ft", fine_tune_spec(copy, {}, total_steps=20))
+    run = Run.create(tmp_path / "ft", RunSpec.fine_tuned(copy, {}, total_steps=20))
     run.close()
     state = latest_checkpoint(copy) / "state.pt"
     state.write_bytes(state.read_bytes() + b"x")
@@ -83,14 +82,14 @@ def test_a_changed_source_file_is_refused_on_restart(source, tmp_path):
 
 def test_refusals_name_the_problem(source, tmp_path, capsys):
     with pytest.raises(ValueError, match="does not fit this run's actor"):  # fixed slots of another size
-        Run.create(tmp_path / "a", fine_tune_spec(source, {"encoder": "slots", "n_uavs": 3}))
+        Run.create(tmp_path / "a", RunSpec.fine_tuned(source, {"encoder": "slots", "n_uavs": 3}))
     with pytest.raises(ValueError, match="does not fit this run's actor"):
-        Run.create(tmp_path / "b", fine_tune_spec(source, {"hidden_dim": 16}))
+        Run.create(tmp_path / "b", RunSpec.fine_tuned(source, {"hidden_dim": 16}))
     assert not (tmp_path / "a" / "config.yaml").exists() and not (tmp_path / "b" / "config.yaml").exists()
     with pytest.raises(ValueError, match="trained fmasac, whose weights mappo cannot use"):
-        fine_tune_spec(source, {}, algo="mappo")
+        RunSpec.fine_tuned(source, {}, algo="mappo")
     with pytest.raises(ValueError, match="not a run folder"):
-        fine_tune_spec(tmp_path, {})
+        RunSpec.fine_tuned(tmp_path, {})
     assert main(["train", "--init-from", str(source), "--resume", str(source)]) == 2
     assert "--init-from" in capsys.readouterr().err
     assert main(["train", "--init-from", str(tmp_path / "nothing"), "--out", str(tmp_path / "c")]) == 2

@@ -169,10 +169,8 @@ def cmd_train(args) -> int:
             raise UsageError("--allow-inexact applies to --resume")
         seed = 0 if args.seed is None else args.seed
         if args.init_from:
-            from .train.finetune import fine_tune_spec
-
-            spec = fine_tune_spec(args.init_from, parse_overrides(args.overrides), args.algo, args.scenario, seed,
-                                  args.steps)
+            spec = RunSpec.fine_tuned(args.init_from, parse_overrides(args.overrides), args.algo, args.scenario, seed,
+                                      args.steps)
         elif not args.algo:
             raise UsageError("train needs --algo (or --resume RUN_DIR, or --init-from RUN_DIR)")
         else:

@@ -7,10 +7,13 @@ import json
 import os
 import platform
 import secrets
+import stat
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+import numpy
 
 from . import __version__
 from .errors import SwarmtrackError
@@ -26,7 +29,6 @@ def check_writable(path: str | os.PathLike) -> None:
         st = os.lstat(path)
     except FileNotFoundError:
         return
-    import stat
 
     if stat.S_ISLNK(st.st_mode):
         raise SwarmtrackError(f"{path} is a symbolic link; writes here follow no link (remove it or write elsewhere)")
@@ -107,7 +109,6 @@ def cpu_model() -> str:
 
 def provenance() -> dict[str, Any]:
     """What produced a result: package version, commit, Python, numpy, machine."""
-    import numpy
 
     return {
         "swarmtrack": __version__,

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..env.config import make_config
 from ..eval.figures import new_figure, plot_episode_distances, plot_test_episodes, range_lines, range_marks, save_png
 from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS
 from .results import PAPER_TABLE5, load_traces, representative
@@ -65,7 +66,6 @@ def learners_over_training(grouped, algos, scenarios, path: Path, title: str) ->
 def distances_over_training(grouped, scenario: str, path: Path) -> Path | None:
     """Figure 7: UAV-target and UAV-UAV distances and success over training, the four learners on one
     scenario (the ablations have figure 6)."""
-    from ..env.config import make_config
 
     algos = [a for a in LEARNERS if (scenario, a) in grouped]
     if not algos:
@@ -90,7 +90,6 @@ def distances_over_training(grouped, scenario: str, path: Path) -> Path | None:
 def by_scenario(grouped, references: list[dict[str, Any]], path: Path) -> Path | None:
     """Figure 10: tracked targets and success rate against swarm size, per learner (95% interval over seeds),
     the paper's Table 5 beside them (hollow), and greedy and oracle on every scenario, run or not."""
-    from ..env.config import make_config
 
     scenarios = list(dict.fromkeys([s for s, _ in grouped] + [r["scenario"] for r in references]))
     if not grouped:
@@ -159,8 +158,6 @@ def spawn_fraction(spawn: list[dict[str, Any]], references: list[dict[str, Any]]
 
 
 def grid_figures(grouped, references, spawn, results: Path) -> list[Path]:
-    from ..env.config import make_config
-
     scenarios = list(dict.fromkeys(s for s, _ in grouped))
     made = [
         learners_over_training(grouped, LEARNERS, scenarios, results / "figure5_learners.png",

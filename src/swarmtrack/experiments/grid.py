@@ -84,6 +84,7 @@ def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> d
     """Train (or resume) and evaluate one entry; returns a short summary. Runs in a worker process."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, str(threads))
+    # torch and everything that loads it are imported here, after the thread settings, in the worker
     import torch
 
     torch.set_num_threads(threads)

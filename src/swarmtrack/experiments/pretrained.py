@@ -14,9 +14,14 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from ..errors import SwarmtrackError
+from ..eval.evaluate import evaluate
 from ..io import atomic_write_bytes
 from ..layout import CHECK_SEED, CHECKPOINTS_DIR, CONFIG_FILE, EVAL_FILE, LATEST_FILE, METRICS_FILE
+from ..train import RunSpec, load_trained_policy
+from ..train.checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint
 from .results import representative
 
 PRETRAINED_ALGOS = ("fmasac", "mappo")  # the paper's learner, and the strongest baseline here
@@ -28,7 +33,6 @@ def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
 
     For a run still training, ``checkpoint`` and its held-out ``evaluation`` say which policy to take;
     its metrics.csv is cut at that checkpoint."""
-    from ..train.checkpoint import STATE_FILE, checkpoint_steps, latest_checkpoint
 
     ckpt = checkpoint or latest_checkpoint(run_folder)
     if ckpt is None or (evaluation is None and not (run_folder / EVAL_FILE).exists()):
@@ -60,10 +64,7 @@ def export_policy(run_folder: Path, dest: Path, checkpoint: Path | None = None,
 
 def check_policy(folder: Path, episodes: int = 100, seed: int = CHECK_SEED) -> dict[str, Any]:
     """The exported policy on new episodes, beside the table's evaluation of the same policy."""
-    import torch
 
-    from ..eval.evaluate import evaluate
-    from ..train import load_trained_policy
 
     torch.set_num_threads(1)  # as the grid's workers, so the numbers do not depend on the machine's cores
     spec, policy = load_trained_policy(folder, deterministic=True)
@@ -97,7 +98,6 @@ def export_all(grouped, dest_root: Path) -> list[Path]:
 
 def write_index(dest_root: Path, checks: list[dict[str, Any]]) -> list[Path]:
     """pretrained/README.md and checks.json: these checks, and the earlier ones of other folders still there."""
-    from ..train import RunSpec
 
     dest_root = Path(dest_root)
     if not checks:

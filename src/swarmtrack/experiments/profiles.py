@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from ..env.config import make_config
 from ..errors import SwarmtrackError
 
 LEARNERS = ("fmasac", "masac", "mappo", "maddpg")
@@ -47,8 +48,6 @@ class GridEntry:
 
     @property
     def spawn_fraction(self) -> float:
-        from ..env.config import make_config
-
         return make_config(self.scenario, **dict(self.env_overrides)).spawn_fraction
 
     @property

@@ -6,6 +6,7 @@ rewrites it from whatever runs have finished.
 
 from __future__ import annotations
 
+import json
 import os
 from collections import Counter
 from pathlib import Path
@@ -74,7 +75,6 @@ def _table5(rows: list[dict[str, str]], profile: Profile, references: list[dict[
 
 def _history(out: str) -> list[str]:
     """The invocations recorded in OUT/history.jsonl (older grids may predate the record)."""
-    import json
 
 
     path = Path(out) / HISTORY_FILE

@@ -9,6 +9,9 @@ and steps, so a grid that is still running can be reported at any time.
 
 from __future__ import annotations
 
+import datetime
+import json
+import os
 import sys
 import time
 import traceback
@@ -16,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import SwarmtrackError
-from ..io import open_append
+from ..io import git_commit, open_append
 from ..layout import EVAL_FILE
 from .aggregate import aggregate
 from .backends import BACKENDS, run_local, run_ray
@@ -102,7 +105,6 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
 def grid_status(entries: list[GridEntry], profile, out: str) -> str:
     """Where each run of the grid stands, read from its folder; writes nothing, so it is safe to call
     while the grid trains."""
-    import json
 
     lines, counts = [], {"done": 0, "partial": 0, "new": 0}
     width = max(len(e.name) for e in entries)
@@ -129,10 +131,7 @@ def grid_status(entries: list[GridEntry], profile, out: str) -> str:
 
 def record_invocation(out: str, settings: dict[str, Any]) -> None:
     """Append this invocation (time, settings, commit, command line) to OUT/history.jsonl, for the report."""
-    import datetime
-    import json
 
-    from ..io import git_commit
 
     Path(out).mkdir(parents=True, exist_ok=True)
     line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"), **settings,
@@ -146,7 +145,6 @@ def reproduce(profile_name: str, out: str, backend: str = "local", workers: int 
               stage: str = "all",
               scenarios=None, algos=None, seeds=None, progress: bool = True, command: str | None = None) -> int:
     """The whole of ``swarmtrack reproduce``; ``command`` is the command line to record (None: the API)."""
-    import os
 
     profile = get_profile(profile_name)
     if backend not in BACKENDS:

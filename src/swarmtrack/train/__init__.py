@@ -1,8 +1,18 @@
 """Training: configs, the episode replay buffer, rollouts, checkpoints, logging and the shared loop."""
 
 from ..errors import SwarmtrackError
+from .checkpoint import latest_checkpoint, load_state
 from .config import TrainConfig
-from .loop import Run, RunSpec, make_learner
+from .loop import (
+    CHECKPOINT_MISMATCH,
+    Run,
+    RunSpec,
+    check_portable,
+    checkpoint_mismatch,
+    load_learner_state,
+    make_learner,
+    same_sizes,
+)
 
 __all__ = ["Run", "RunSpec", "TrainConfig", "load_trained_policy", "make_learner"]
 
@@ -14,8 +24,6 @@ def load_trained_policy(run_dir, deterministic: bool = True, seed: int = 0, chec
     ``env`` (an EnvConfig) acts in another environment than the run's. With other swarm sizes only an
     entity-set actor (``encoder="sets"``) can: its weights do not depend on n or m, and are loaded into an
     actor built for ``env``; any other run raises ValueError saying why."""
-    from .checkpoint import latest_checkpoint, load_state
-    from .loop import CHECKPOINT_MISMATCH, check_portable, checkpoint_mismatch, load_learner_state, same_sizes
 
     spec = RunSpec.load(run_dir)
     if env is not None:

@@ -12,6 +12,7 @@ results/learning_ablation.md).
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -70,7 +71,6 @@ class EpisodeBuffer:
 
     def load(self, path: Path) -> None:
         """Load a saved buffer; a truncated, foreign or incomplete file raises ValueError naming it."""
-        import zipfile
 
         try:
             self._load(path)

@@ -6,9 +6,12 @@ A run is fully described by (scenario + environment overrides, algo + algo confi
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import difflib
+import inspect
 import math
+import textwrap
 import types
 import typing
 from dataclasses import dataclass, field, fields
@@ -151,9 +154,6 @@ def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
 
 def field_docs(config_type: type) -> dict[str, str]:
     """Each field's docstring (the string literal under it in the class body), through the base classes."""
-    import ast
-    import inspect
-    import textwrap
 
     docs: dict[str, str] = {}
     for cls in reversed(config_type.__mro__):

@@ -85,23 +85,3 @@ def warm_start(learner: Any, init_from: dict[str, Any]) -> list[str]:
         copied.append("temperature")
     return copied
 
-
-def fine_tune_spec(source: str | Path, settings: dict[str, Any], algo: str | None = None,
-                   scenario: str | None = None, seed: int = 0, total_steps: int | None = None):
-    """The RunSpec of a run fine-tuned from ``source``: the source's learner and learner settings (``algo``,
-    if given, must name the same learner), its scenario and environment overrides unless ``scenario``
-    names another, then ``settings`` (``--set``) on top; the training settings are the registry's, as
-    for any new run."""
-    import dataclasses
-
-    from ..algos import algo_entry
-    from .loop import RunSpec
-
-    record = describe_source(source)
-    trained = RunSpec.load(record["run"])
-    algo = algo or trained.algo
-    if algo_entry(algo).learner is not algo_entry(trained.algo).learner:
-        raise SwarmtrackError(f"--init-from {source}: that run trained {trained.algo}, whose weights {algo} cannot use")
-    env_settings = dict(trained.env_overrides) if scenario is None else {}
-    return RunSpec.from_settings(algo, scenario or trained.scenario, seed, {**env_settings, **settings}, total_steps,
-                                 init_from=record, learner_settings=dataclasses.asdict(trained.algo_config))

@@ -10,7 +10,10 @@ continues where the killed one stood.
 from __future__ import annotations
 
 import dataclasses
+import datetime
+import json
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +45,7 @@ from ..nn.features import MEMORY_FEATURES
 from .buffer import EpisodeBuffer
 from .checkpoint import checkpoint_steps, latest_checkpoint, load_state, save_checkpoint
 from .config import TrainConfig, build, split_overrides
+from .finetune import describe_source, warm_start
 from .logger import RunLogger
 from .rollout import collect_episodes
 
@@ -171,6 +175,23 @@ class RunSpec:
         spec = cls(algo, scenario, seed, over.env, algo_cfg, train_cfg, init_from)
         check_memory(spec, env)
         return spec
+
+    @classmethod
+    def fine_tuned(cls, source: str | Path, settings: dict[str, Any], algo: str | None = None,
+                   scenario: str | None = None, seed: int = 0, total_steps: int | None = None) -> RunSpec:
+        """The spec of a run fine-tuned from ``source`` (finetune.py): the source's learner and learner
+        settings (``algo``, if given, must name the same learner), its scenario and environment overrides
+        unless ``scenario`` names another, then ``settings`` (``--set``) on top; the training settings are
+        the registry's, as for any new run."""
+        record = describe_source(source)
+        trained = cls.load(record["run"])
+        algo = algo or trained.algo
+        if algo_entry(algo).learner is not algo_entry(trained.algo).learner:
+            raise SwarmtrackError(f"--init-from {source}: that run trained {trained.algo}, whose weights {algo} "
+                                  "cannot use")
+        env_settings = dict(trained.env_overrides) if scenario is None else {}
+        return cls.from_settings(algo, scenario or trained.scenario, seed, {**env_settings, **settings}, total_steps,
+                                 init_from=record, learner_settings=dataclasses.asdict(trained.algo_config))
 
     @classmethod
     def load(cls, run_dir: Path) -> RunSpec:
@@ -417,8 +438,6 @@ class Run:
         spec (config.yaml), and a restart must copy the same ones."""
         if self.spec.init_from is None:
             return
-        from .finetune import warm_start
-
         copied = warm_start(self.learner, self.spec.init_from)
         recorded = self.spec.init_from.get("copied")
         if recorded is not None and recorded != copied:
@@ -436,8 +455,6 @@ class Run:
     def record_resume(self) -> None:
         """Append (time, step, commit) to resumes.jsonl: config.yaml names the commit that started the
         run, this names each one that continued it."""
-        import datetime
-        import json
 
         line = {"time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
                 "env_steps": self.env_steps, "total_steps": self.spec.train.total_steps,
@@ -477,7 +494,6 @@ class Run:
         if s["buffer_saved"] and (ckpt / BUFFER_FILE).exists():
             self.buffer.load(ckpt / BUFFER_FILE)
         elif self.learner.off_policy and self.env_steps < self.spec.train.total_steps:
-            import sys
 
             if s["buffer_saved"] and not self.allow_inexact:
                 raise SwarmtrackError(f"{ckpt} has lost its replay buffer ({BUFFER_FILE}): the run would continue "

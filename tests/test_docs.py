@@ -91,3 +91,16 @@ def test_readme_links_to_every_docs_page():
     linked = {(ROOT / t).resolve() for t in _relative_targets(ROOT / "README.md")}
     pages = {p.resolve() for p in PAGES[1:]}
     assert pages <= linked, f"not linked from README.md: {sorted(p.name for p in pages - linked)}"
+
+
+def test_the_documentation_site_builds_without_warnings(tmp_path):
+    pytest.importorskip("mkdocs", reason="mkdocs is not installed (pip install -e '.[docs]')")
+    pytest.importorskip("mkdocstrings", reason="mkdocstrings is not installed (pip install -e '.[docs]')")
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                          cwd=ROOT, capture_output=True, text=True, env={**__import__("os").environ,
+                                                                          "PYTHONPATH": str(ROOT / "src")})
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (tmp_path / "site" / "api" / "index.html").exists()

@@ -138,3 +138,57 @@ def test_a_set_run_evaluates_and_renders_on_other_swarm_sizes(tmp_path, capsys):
                  "--out", str(tmp_path / "r.png")]) == 0
     assert main(["evaluate", str(out), "--scenario", "3v3", "--set", "n_actions=3", "--episodes", "2"]) == 2
     assert "chooses among 5 actions, not 3" in capsys.readouterr().err
+
+
+def random_state(n: int, m: int, lead=(4, 6)) -> torch.Tensor:
+    return torch.randn(*lead, 5 * n + 4 * m + 1)
+
+
+def permute_state(state: torch.Tensor, n: int, m: int, uavs: list[int], targets: list[int]) -> torch.Tensor:
+    u = state[..., : 5 * n].reshape(*state.shape[:-1], n, 5)[..., uavs, :]
+    t = state[..., 5 * n : 5 * n + 4 * m].reshape(*state.shape[:-1], m, 4)[..., targets, :]
+    return torch.cat([u.flatten(-2), t.flatten(-2), state[..., -1:]], -1)
+
+
+def test_the_state_encoder_follows_a_permutation_of_uavs_and_ignores_one_of_targets():
+    from swarmtrack.nn.sets import StateLayout, StateSetEncoder
+
+    torch.manual_seed(0)
+    enc = StateSetEncoder(StateLayout(4, 3), 16)
+    state = random_state(4, 3)
+    e = enc(state)  # [4, 6, n, H]
+    moved = enc(permute_state(state, 4, 3, [2, 0, 3, 1], [1, 2, 0]))
+    torch.testing.assert_close(moved, e[..., [2, 0, 3, 1], :])
+    with pytest.raises(ValueError, match="the state has"):
+        enc(random_state(3, 3))
+
+
+def test_set_mixer_and_value_act_on_three_swarm_sizes_with_one_set_of_weights():
+    from swarmtrack.nn.sets import SetMonotonicMixer, SetValue, StateLayout
+
+    mixer, value = SetMonotonicMixer(StateLayout(3, 3), 8), SetValue(StateLayout(3, 3), 8, per_uav=True)
+    for n, m in ((3, 3), (5, 5), (10, 10)):
+        mixer.encode.layout = value.encode.layout = StateLayout(n, m)
+        w, b = mixer.weights(random_state(n, m))
+        assert w.shape == (4, 6, n) and (w >= 0).all() and b.shape == (4, 6)
+        assert value(random_state(n, m)).shape == (4, 6, n)
+
+
+def test_a_whole_fmasac_and_mappo_learner_is_size_agnostic_with_state_encoder_sets(tmp_path):
+    from swarmtrack.cli import main
+    from swarmtrack.train import RunSpec
+
+    tiny = ["n_uavs=2", "n_targets=2", "episode_limit=10", "num_envs=2", "hidden_dim=8", "eval_interval=20",
+            "eval_episodes=2", "checkpoint_interval=20", "state_encoder=sets"]
+    for algo, extra in (("fmasac", ["batch_size=4", "buffer_size=50", "credit=team"]), ("mappo", [])):
+        out = tmp_path / algo
+        assert main(["train", "--algo", algo, "--steps", "40", "--out", str(out), "--no-progress",
+                     "--set", *tiny, *extra]) == 0
+        from swarmtrack.train import Run
+
+        run = Run.create(tmp_path / f"{algo}_3v3", RunSpec.fine_tuned(out, {"n_uavs": 3, "n_targets": 3},
+                                                                         total_steps=20))
+        assert set(run.spec.init_from["copied"]) >= set(run.learner.networks)  # every network fits another size
+        run.close()
+    with pytest.raises(ValueError, match="state_encoder"):
+        FMASACConfig(state_encoder="graph")

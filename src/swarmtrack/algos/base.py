@@ -25,6 +25,7 @@ from ..env.observations import ObsLayout
 from ..errors import SwarmtrackError
 from ..nn import ActorSet, EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
 from ..nn.features import FRAMES
+from ..nn.sets import StateLayout
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,13 @@ class EnvSpec:
         make = self.make_encoder(cfg)
         return RecurrentAgentNet(self.input_dim, n_out, cfg.hidden_dim, cfg.per_step_gru, make() if make else None)
 
+    def state_layout(self, cfg: Any) -> StateLayout | None:
+        """The global state's layout for set networks over it (``state_encoder="sets"`` on the tracking
+        environment), else None: flat MLPs over the state."""
+        if getattr(cfg, "state_encoder", "flat") != "sets" or self.n_targets is None:
+            return None
+        return StateLayout(self.n_agents, self.n_targets)
+
     def make_encoder(self, cfg: Any) -> Any:
         """None for the flat Linear encoder (``encoder="slots"``, and any observation of another
         environment, whose layout is opaque), else a factory of entity-set encoders (nn/sets.py) for
@@ -74,6 +82,7 @@ class EnvSpec:
 
 CREDITS = ("team", "individual")
 ENCODERS = ("slots", "sets")
+STATE_ENCODERS = ("flat", "sets")
 
 
 def check_config(cfg: Any, checks: dict[str, bool]) -> None:
@@ -130,6 +139,12 @@ class LearnerConfig:
     of target memory, 3v3 held-out success: FMASAC 0.593 -> 0.814 at 300k steps (seeds 0 1 against
     0-3), 0.750 -> 0.833 at 1M (seeds 0 1 against 0); MAPPO 0.674 -> 0.817 at 300k and 0.734 -> 0.795
     at 1M (seeds 0-4). An update costs about twice as much."""
+    state_encoder: str = "flat"
+    """How the centralised networks that read the global state (FMASAC's mixer, MAPPO's value) read it:
+    "flat" (the paper's, and today's default), MLPs over the flat state, whose size fixes n and m;
+    "sets" (ours, nn/sets.py), every UAV and target as a token seen from each UAV, pooled, so that with
+    ``encoder=sets`` the whole learner has no weight that depends on the swarm's size (a fine-tuned run
+    on another size keeps them too). Not yet measured against "flat" in training."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
@@ -140,7 +155,7 @@ class LearnerConfig:
                             "grad_clip": self.grad_clip > 0,
                             "reward_scale": 0 < self.reward_scale < float("inf"),
                             "obs_frame": self.obs_frame in FRAMES, "credit": self.credit in CREDITS,
-                            "encoder": self.encoder in ENCODERS})
+                            "encoder": self.encoder in ENCODERS, "state_encoder": self.state_encoder in STATE_ENCODERS})
 
 
 def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:

@@ -23,6 +23,7 @@ from torch.nn import functional as F
 
 from ..errors import SwarmtrackError
 from ..nn import LinearMonotonicMixer
+from ..nn.sets import SetMonotonicMixer
 from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
 
@@ -80,7 +81,9 @@ class FMASAC(SoftActorCritic):
         torch.manual_seed(seed)
         self.init_actor_critic(spec, cfg, lambda sizes: {  # + target copies of each
             "critic": sizes.agent_net(cfg, spec.n_actions),
-            "mixer": LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)})
+            "mixer": (LinearMonotonicMixer(spec.state_dim, spec.n_agents, cfg.mixer_hidden_dim)
+                      if spec.state_layout(cfg) is None else SetMonotonicMixer(spec.state_layout(cfg),
+                                                                               cfg.mixer_hidden_dim))})
         self.init_temperature(spec, cfg)
 
     @torch.no_grad()

@@ -22,6 +22,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ..nn.sets import SetValue
 from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config, gradient_step
 
 
@@ -108,9 +109,14 @@ class MAPPO(RecurrentLearner):
     def __init__(self, spec: EnvSpec, cfg: MAPPOConfig, seed: int = 0):
         torch.manual_seed(seed)
         self.init_actor(spec, cfg)
-        value_in = spec.state_dim + (spec.n_agents if self.individual_credit else 0)  # + the UAV's one-hot id
-        self.value = nn.Sequential(nn.Linear(value_in, cfg.hidden_dim), nn.ReLU(),
-                                   nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(), nn.Linear(cfg.hidden_dim, 1))
+        layout = spec.state_layout(cfg)
+        if layout is not None:  # set networks over the state: one value per UAV, seen from it
+            self.value = SetValue(layout, cfg.hidden_dim, per_uav=self.individual_credit)
+        else:
+            value_in = spec.state_dim + (spec.n_agents if self.individual_credit else 0)  # + the UAV's one-hot id
+            self.value = nn.Sequential(nn.Linear(value_in, cfg.hidden_dim), nn.ReLU(),
+                                       nn.Linear(cfg.hidden_dim, cfg.hidden_dim), nn.ReLU(),
+                                       nn.Linear(cfg.hidden_dim, 1))
         self.value_norm = ValueNorm(cfg.value_norm_beta)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.critic_lr)
@@ -119,6 +125,8 @@ class MAPPO(RecurrentLearner):
 
     def values(self, state: torch.Tensor) -> torch.Tensor:
         """state [B, T, S] -> V [B, T] (team credit) or one V per UAV [B, T, n] (individual credit)."""
+        if isinstance(self.value, SetValue):
+            return self.value(state)
         if not self.individual_credit:
             return self.value(state).squeeze(-1)
         n = self.spec.n_agents

@@ -30,7 +30,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ..env.observations import OWN_FEATURES, TARGET_FEATURES, UAV_FEATURES
+from ..env.observations import OWN_FEATURES, TARGET_FEATURES, TARGET_STATE_FEATURES, UAV_FEATURES, UAV_STATE_FEATURES
 from ..errors import SwarmtrackError
 from .features import MEMORY_FEATURES
 
@@ -98,3 +98,88 @@ class EntitySetEncoder(nn.Module):
         own, targets, target_mask, uavs, uav_mask = self.layout.split(x)
         return self.mix(torch.cat([own, masked_pool(F.relu(self.target(targets)), target_mask),
                                    masked_pool(F.relu(self.neighbour(uavs)), uav_mask)], -1))
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Where each part sits in the global state: [UAVs (x, y, cos, sin, last rate) | targets (x, y, cos,
+    sin) | t/T] (env/observations.py)."""
+
+    n_uavs: int
+    n_targets: int
+
+    def split(self, state: torch.Tensor):
+        """state [..., S] -> (UAVs [..., n, 5], targets [..., m, 4], time [..., 1])."""
+        n, m = self.n_uavs, self.n_targets
+        u1 = UAV_STATE_FEATURES * n
+        t1 = u1 + TARGET_STATE_FEATURES * m
+        if state.shape[-1] != t1 + 1:
+            raise ValueError(f"the state has {state.shape[-1]} values, the layout {self} has {t1 + 1}")
+        lead = state.shape[:-1]
+        return (state[..., :u1].reshape(*lead, n, UAV_STATE_FEATURES),
+                state[..., u1:t1].reshape(*lead, m, TARGET_STATE_FEATURES), state[..., t1:])
+
+
+class StateSetEncoder(nn.Module):
+    """Global state -> one embedding per UAV [..., n, H], seen from that UAV: its own values and the time,
+    the other UAVs and every target as sets of tokens (their position relative to it, heading, and a
+    UAV's last turn), each set through one Linear layer and ReLU and pooled by mean and max, mixed by
+    one Linear layer and ReLU. No weight depends on n or m, and permuting UAVs or targets permutes the
+    embeddings the same way (``tests/test_sets.py``)."""
+
+    def __init__(self, layout: StateLayout, hidden_dim: int):
+        super().__init__()
+        self.layout = layout  # not a weight
+        self.own = nn.Linear(UAV_STATE_FEATURES + 1, hidden_dim)
+        self.uav = nn.Linear(UAV_STATE_FEATURES, hidden_dim)
+        self.target = nn.Linear(TARGET_STATE_FEATURES, hidden_dim)
+        self.mix = nn.Linear(5 * hidden_dim, hidden_dim)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        uavs, targets, time = self.layout.split(state)
+        n = uavs.shape[-2]
+        here = uavs[..., :, None, :2]  # [..., n, 1, 2]
+        others = torch.cat([uavs[..., None, :, :2] - here, uavs[..., None, :, 2:].expand(*uavs.shape[:-1], n, 3)], -1)
+        not_self = ~torch.eye(n, dtype=torch.bool).expand(*uavs.shape[:-2], n, n)
+        seen = torch.cat([targets[..., None, :, :2] - here,
+                          targets[..., None, :, 2:].expand(*uavs.shape[:-1], targets.shape[-2], 2)], -1)
+        own = F.relu(self.own(torch.cat([uavs, time[..., None, :].expand(*uavs.shape[:-1], 1)], -1)))
+        pooled_uavs = masked_pool(F.relu(self.uav(others)), not_self)
+        pooled_targets = masked_pool(F.relu(self.target(seen)), torch.ones(seen.shape[:-1], dtype=torch.bool))
+        return F.relu(self.mix(torch.cat([own, pooled_uavs, pooled_targets], -1)))
+
+
+class SetMonotonicMixer(nn.Module):
+    """The linear monotonic mixer with set hypernetworks: Q_tot = sum_i w_i(s) Q_i + b(s), with
+    w_i = |head_w(e_i)| from UAV i's state embedding and b from the mean embedding, so that one set of
+    weights mixes any swarm (``encoder=sets``)."""
+
+    def __init__(self, layout: StateLayout, hidden_dim: int):
+        super().__init__()
+        self.encode = StateSetEncoder(layout, hidden_dim)
+        self.hyper_w = nn.Linear(hidden_dim, 1)
+        self.hyper_b = nn.Linear(hidden_dim, 1)
+
+    def weights(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """state [..., S] -> (w [..., n] >= 0, b [...])."""
+        e = self.encode(state)
+        return self.hyper_w(e).squeeze(-1).abs(), self.hyper_b(e.mean(-2)).squeeze(-1)
+
+    def forward(self, q: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        w, b = self.weights(state)
+        return (w * q).sum(-1) + b
+
+
+class SetValue(nn.Module):
+    """A centralised value from the set state embedding: one value per UAV [..., n] (individual credit),
+    or one for the team [...] from the mean embedding."""
+
+    def __init__(self, layout: StateLayout, hidden_dim: int, per_uav: bool):
+        super().__init__()
+        self.encode = StateSetEncoder(layout, hidden_dim)
+        self.head = nn.Sequential(nn.Linear(hidden_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, 1))
+        self.per_uav = per_uav
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        e = self.encode(state)
+        return self.head(e if self.per_uav else e.mean(-2)).squeeze(-1)

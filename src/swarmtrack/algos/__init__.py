@@ -36,8 +36,10 @@ ALGOS: dict[str, AlgoEntry] = {
                                     about="ablation: the temperature is never updated"),
     "fmasac-no-ser": AlgoEntry(FMASAC, FMASACConfig, train_overrides={**FMASAC_TRAIN, "use_ser": False},
                                about="ablation: SER weight kappa = 0 throughout training"),
-    "masac": AlgoEntry(MASAC, MASACConfig, about="per-agent centralised soft critics, no mixer (paper 3.2)"),
-    "maddpg": AlgoEntry(MADDPG, MADDPGConfig, about="centralised critics, straight-through Gumbel-softmax actors"),
+    "masac": AlgoEntry(MASAC, MASACConfig, train_overrides=FMASAC_TRAIN,
+                       about="per-agent centralised soft critics, no mixer (paper 3.2)"),
+    "maddpg": AlgoEntry(MADDPG, MADDPGConfig, train_overrides=FMASAC_TRAIN,
+                        about="centralised critics, straight-through Gumbel-softmax actors"),
     "mappo": AlgoEntry(MAPPO, MAPPOConfig, train_overrides={"num_envs": 64},  # ours: measured better than 16
                        about="on-policy: clipped surrogate, GAE, centralised V(s); 64 fresh episodes a batch"),
     # the paper's settings, one flag away

@@ -26,9 +26,11 @@ from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config, gradie
 class MADDPGConfig(LearnerConfig):
     """MADDPG settings: EPyMARL's published MADDPG defaults (Papoudakis et al., 2021: learning rates 5e-4,
     soft target updates with tau 0.01, logits regularisation 1e-3, Gumbel temperature 1), with the
-    paper's gamma 0.99 and the same networks and replay buffer as FMASAC. Ours, from LearnerConfig and
-    measured on FMASAC and MAPPO only (``maddpg-paper`` restores the original inputs): body-frame inputs,
-    individual credit, the target memory and the entity-set encoder of the actor."""
+    paper's gamma 0.99 and the same networks and replay buffer as FMASAC, trained as EPyMARL does (one
+    update per episode on minibatches of 32 episodes, the registry's training overrides). Ours, from
+    LearnerConfig and measured on FMASAC and MAPPO only (``maddpg-paper`` restores the original inputs
+    and the project's first schedule): body-frame inputs, individual credit, the target memory and the
+    entity-set encoder of the actor."""
 
     actor_lr: float = 5e-4
     """Actor learning rate (EPyMARL)."""

@@ -29,9 +29,17 @@ from .soft import SoftActorCritic, SoftConfig
 @dataclass(frozen=True)
 class MASACConfig(SoftConfig):
     """MASAC settings: the paper's Table 4 values where they apply (shared with FMASAC); one-step targets
-    (eq. 2), so no TD(lambda) and no mixer settings. Ours, from LearnerConfig and measured on FMASAC and
-    MAPPO only (results/learning_ablation.md; ``masac-paper`` restores the paper's): body-frame inputs,
-    individual credit, the target memory and the entity-set encoder of the actor."""
+    (eq. 2), so no TD(lambda) and no mixer settings. Ours, the same as FMASAC's and measured on FMASAC
+    (and the inputs on MAPPO too) only (results/learning_ablation.md; ``masac-paper`` restores the
+    paper's): body-frame inputs, individual credit, the target memory and the entity-set encoder of the
+    actor, the entropy target and actor learning rate below, and, in the registry's training overrides,
+    one update per episode on minibatches of 32 episodes."""
+
+    actor_lr: float = 1e-3
+    """Actor learning rate (ours, as FMASAC's; the paper's 1e-4 is ``masac-paper``'s)."""
+    target_entropy_fraction: float | None = 0.3
+    """H_target = 0.3 log N_a (ours, as FMASAC's; the paper's -1 cannot be reached by a categorical
+    policy: ``masac-paper``)."""
 
 
 class CentralCritic(nn.Module):

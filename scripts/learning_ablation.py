@@ -81,9 +81,15 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
                                              {**MAPPO_INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
     "mappo defaults + entropy 0.003": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "entropy_coef": 0.003}),
     "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
+    # the other two baselines at today's defaults (FMASAC's treatment): the table's last rows
+    "masac defaults": ("masac", 1_005_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
+    "maddpg defaults": ("maddpg", 1_005_000, {k: v for k, v in {**INDIVIDUAL, "target_memory": True,
+                                                              "encoder": "sets"}.items()
+                                              if k not in ("target_entropy_fraction", "actor_lr")}),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
-TRAIN_ORDER = (("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
+TRAIN_ORDER = (("masac defaults", (0, 1, 2)), ("maddpg defaults", (0, 1, 2)),  # the newest rows, first
+               ("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
                ("mappo defaults + target memory", (0, 1, 2)), ("mappo defaults + entropy 0.003", (0,)),
                ("+ individual credit", (2, 3, 4)), ("+ individual credit, target memory", (0, 1)),
                ("mappo defaults + target memory", (3, 4)), ("+ individual credit, target memory, sets", (0,)),
@@ -118,6 +124,7 @@ FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
            "+ SER relabelled, reward scale 0.1": "defaults--reward-scale-0-1"}
 # today's defaults (check_defaults makes sure they are)
 DEFAULT_ROWS = ("+ individual credit, target memory, sets", "mappo defaults + target memory, sets")
+BASELINE_ROWS = ("masac defaults", "maddpg defaults")  # also today's defaults, checked like the two above
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -234,7 +241,7 @@ def check_defaults() -> None:
     """The rows marked as today's defaults must be them."""
     from swarmtrack.train import RunSpec
 
-    for name in DEFAULT_ROWS:
+    for name in DEFAULT_ROWS + BASELINE_ROWS:
         algo, _steps, settings = VARIANTS[name]
         spec = RunSpec.from_settings(algo, SCENARIO, 0, {})
         for key, value in settings.items():
@@ -300,7 +307,7 @@ def table() -> None:
         where = [f"seed {s} {'training' if training_now(name, s) else 'stopped'} at "
                  f"{checkpoint_steps(c) // 1000 if c else 0}k" for s, c in short]
         state = f" ({', '.join(where)})" if where else ""
-        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS else name
+        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS + BASELINE_ROWS else name
         lines.append(f"| {label} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
                      f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
                      f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "

@@ -345,7 +345,7 @@ def table() -> None:
     atomic_write_bytes(out / "learning_ablation.md", ("\n".join(lines) + "\n").encode())
     buf = io.StringIO()
     w = csv.DictWriter(buf, ["variant", "algo", "seed", "milestone", "checkpoint", "success", "return",
-                             "tracked_targets"])
+                             "tracked_targets"], extrasaction="ignore")  # the cache also keeps a sha256
     w.writeheader()
     w.writerows(csv_rows)
     atomic_write_bytes(out / "learning_ablation.csv", buf.getvalue().encode())

@@ -1,6 +1,6 @@
 algo: fmasac
 scenario: 3v3
-seed: 0
+seed: 3
 env_overrides: {}
 env:
   n_uavs: 3
@@ -56,13 +56,13 @@ train:
   relabel_ser: true
   eval_interval: 25000
   eval_episodes: 32
-  checkpoint_interval: 100000
-  keep_checkpoints: 12
+  checkpoint_interval: 50000
+  keep_checkpoints: 25
   save_buffer: false
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 1e4256f9a3cc7ab59dcaf357f28e67e5459f0f16-dirty
+  commit: 9c1b544521752f2c8fc5a8d7c8b873b7f6415008-dirty
   python: 3.11.7
   numpy: 2.4.6
   machine:

@@ -1,0 +1,79 @@
+"""One-core timing of a full FMASAC run at today's defaults on 3v3, part by part.
+
+    python scripts/run_timing.py        # on a quiet machine; writes results/run_timing.json
+
+Times the run's own code (a rollout of 8 episodes, one update on a minibatch of 32 episodes, one
+32-episode validation, one checkpoint) with one torch thread, after a warm-up, and multiplies each
+by how often a full 1,005,600-step run calls it. Nothing else should run meanwhile.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+STEPS = 1_005_600
+
+
+def timed(call, repeats: int) -> float:
+    start = time.perf_counter()
+    for _ in range(repeats):
+        call()
+    return (time.perf_counter() - start) / repeats
+
+
+def main() -> None:
+    import numpy as np
+    import torch
+
+    from swarmtrack.env.config import ser_weight
+    from swarmtrack.io import atomic_write_json, provenance
+    from swarmtrack.train.loop import Run, RunSpec
+    from swarmtrack.train.rollout import collect_episodes
+
+    torch.set_num_threads(1)
+    out = Path(tempfile.mkdtemp()) / "run"
+    run = Run.create(out, RunSpec.from_settings("fmasac", "3v3", 0, {}, total_steps=1_005_000))
+    tc, cfg = run.spec.train, run.spec.env_config
+
+    def rollout() -> None:
+        kappa = np.array([ser_weight(run.episodes + b, cfg) for b in range(tc.num_envs)])
+        episodes, _ = collect_episodes(run.env, run.policy, kappa)
+        run.buffer.add(episodes)
+        run.episodes += tc.num_envs
+
+    def update() -> None:
+        run.learner.update(run.buffer.sample(tc.batch_size, run.rng, 0.5))
+
+    timed(rollout, 2)  # warm-up: the first calls load the compiled kernels
+    per = {"rollout": timed(rollout, 6)}
+    run.env_steps = run.episodes * cfg.episode_limit
+    timed(update, 3)
+    per["update"] = timed(update, 30)
+    run.evaluate_and_log()
+    per["validation"] = timed(run.evaluate_and_log, 3)
+    per["checkpoint"] = timed(run.checkpoint, 2)
+    run.close()
+    shutil.rmtree(out.parent, ignore_errors=True)
+
+    episodes = STEPS // cfg.episode_limit
+    counts = {"rollout": episodes // tc.num_envs, "update": episodes - tc.batch_size,  # once a minibatch is in
+              "validation": STEPS // tc.eval_interval + 1, "checkpoint": STEPS // tc.checkpoint_interval + 1}
+    parts = {k: counts[k] * per[k] for k in per}
+    total = sum(parts.values())
+    result = {"per_call_s": per, "calls": counts, "parts_s": parts, "total_s": total, "total_min": total / 60,
+              "provenance": provenance()}
+    dest = ROOT / "results" / "run_timing.json"
+    atomic_write_json(dest, result)
+    print(json.dumps({k: v for k, v in result.items() if k != "provenance"}, indent=1))
+    print(f"wrote {dest}")
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT / "src"))
+    main()

@@ -57,13 +57,11 @@ def atomic_write_with(path: str | os.PathLike, write: Callable[[str], None]) -> 
     try:
         write(tmp)
         os.replace(tmp, path)
-    except OSError as exc:  # a full disk, a read-only folder: say which file, keep the old one
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if isinstance(exc, OSError):  # a full disk, a read-only folder: say which file (the old one is kept)
+            raise OSError(exc.errno, f"cannot write {path}: {exc.strerror or exc}") from None
         raise
     return path
 

@@ -1,6 +1,8 @@
-"""One-core timing of a full FMASAC run at today's defaults on 3v3, part by part.
+"""One-core timing of a full FMASAC run at today's defaults, part by part.
 
-    python scripts/run_timing.py        # on a quiet machine; writes results/run_timing.json
+    python scripts/run_timing.py                      # on a quiet machine; writes results/run_timing.json
+    python scripts/run_timing.py --scenario 10v10     # writes results/run_timing_10v10.json
+    python scripts/run_timing.py --scenario 10v10 --out before.json   # e.g. from a checkout of an older commit
 
 Times the run's own code (a rollout of 8 episodes, one update on a minibatch of 32 episodes, one
 32-episode validation, one checkpoint) with one torch thread, after a warm-up, and multiplies each
@@ -9,6 +11,7 @@ by how often a full 1,005,600-step run calls it. Nothing else should run meanwhi
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 import sys
@@ -28,6 +31,10 @@ def timed(call, repeats: int) -> float:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="3v3")
+    parser.add_argument("--out", type=Path, help="where to write (default results/run_timing[_SCENARIO].json)")
+    args = parser.parse_args()
     import numpy as np
     import torch
 
@@ -38,7 +45,7 @@ def main() -> None:
 
     torch.set_num_threads(1)
     out = Path(tempfile.mkdtemp()) / "run"
-    run = Run.create(out, RunSpec.from_settings("fmasac", "3v3", 0, {}, total_steps=1_005_000))
+    run = Run.create(out, RunSpec.from_settings("fmasac", args.scenario, 0, {}, total_steps=1_005_000))
     tc, cfg = run.spec.train, run.spec.env_config
 
     def rollout() -> None:
@@ -66,9 +73,11 @@ def main() -> None:
               "validation": STEPS // tc.eval_interval + 1, "checkpoint": STEPS // tc.checkpoint_interval + 1}
     parts = {k: counts[k] * per[k] for k in per}
     total = sum(parts.values())
-    result = {"per_call_s": per, "calls": counts, "parts_s": parts, "total_s": total, "total_min": total / 60,
+    result = {"scenario": args.scenario, "per_call_s": per, "calls": counts,
+              "parts_s": parts, "total_s": total, "total_min": total / 60,
               "provenance": provenance()}
-    dest = ROOT / "results" / "run_timing.json"
+    dest = args.out or ROOT / "results" / ("run_timing.json" if args.scenario == "3v3" else
+                                           f"run_timing_{args.scenario}.json")
     atomic_write_json(dest, result)
     print(json.dumps({k: v for k, v in result.items() if k != "provenance"}, indent=1))
     print(f"wrote {dest}")

@@ -3,6 +3,7 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
 
     python scripts/transfer.py            # evaluates what is missing (cached), writes the table and figure
     python scripts/transfer.py finetune   # first fine-tunes each finished 3v3 FMASAC run on 5v5 and 10v10
+    python scripts/transfer.py sizes      # zero-shot, fine-tuned and size-specific policies on 3v3, 5v5, 10v10
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
@@ -13,6 +14,14 @@ cached in ``runs/transfer/`` by run, checkpoint and scenario; nothing in the out
 ``runs/finetune/`` (``swarmtrack train --init-from``: the 3v3 actor, critics and temperature, a fresh
 mixer, FINETUNE_STEPS steps of that size, without the SER bonus); the table shows those that have finished beside the
 zero-shot policies.
+
+``sizes`` puts, on each of the paper's three sizes, the exported 3v3 policy (``pretrained/fmasac_3v3_defaults``,
+zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_seed<k>``), the size-specific
+runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults, at their latest checkpoint, however far they got),
+the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
+policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
+its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
+are gone, and a folder trained further is evaluated again.
 """
 
 from __future__ import annotations
@@ -117,10 +126,13 @@ def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
 def main() -> int:
     import torch
 
+    if sys.argv[1:] == ["sizes"]:
+        torch.set_num_threads(1)
+        return sizes()
     if sys.argv[1:] == ["finetune"]:
         finetune()
     elif sys.argv[1:]:
-        print("usage: python scripts/transfer.py [finetune]", file=sys.stderr)
+        print("usage: python scripts/transfer.py [finetune | sizes]", file=sys.stderr)
         return 2
     from swarmtrack.policies import make_policy
     from swarmtrack.train import load_trained_policy
@@ -153,6 +165,109 @@ def main() -> int:
     write_table(rows, steps)
     write_figure(rows)
     return 0
+
+
+SIZES = ("3v3", "5v5", "10v10")
+SIZES_RECORD = RESULTS / "transfer_sizes.json"
+PRETRAINED = ROOT / "pretrained"
+ZERO_SHOT = "FMASAC trained on 3v3 (seed 3), zero-shot"
+FINE_TUNED = f"FMASAC trained on 3v3 (seed 3), then {FINETUNE_STEPS // 1000}k steps on the size"
+SIZE_SPECIFIC = "FMASAC trained on the size (defaults)"
+SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
+
+
+def size_policies() -> list[tuple[str, Path, str]]:
+    """(label, run folder, scenario) of every learned policy the sizes table evaluates, found on disk."""
+    found = [(ZERO_SHOT, PRETRAINED / "fmasac_3v3_defaults", size) for size in SIZES]
+    for size in SIZES:
+        found += [(FINE_TUNED, p, size) for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_seed*"))]
+        found += [(SIZE_SPECIFIC, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(f"fmasac_{size}_seed*"))]
+        if size != "3v3":
+            found.append((SIZE_SPECIFIC_PAPER, PRETRAINED / f"fmasac_{size}", size))
+    return [(label, folder, size) for label, folder, size in found if (folder / "config.yaml").exists()]
+
+
+def sizes() -> int:
+    """Evaluate what the record lacks (or holds for another checkpoint), then write the sizes table."""
+    import hashlib
+
+    from swarmtrack.env import make_config
+    from swarmtrack.eval import EVAL_SEED, run_episodes
+    from swarmtrack.io import atomic_write_json
+    from swarmtrack.policies import make_policy
+    from swarmtrack.train import RunSpec, load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
+
+    record = json.loads(SIZES_RECORD.read_text()) if SIZES_RECORD.exists() else {}
+
+    def measure(key: str, entry: dict, make) -> None:
+        if key in record and record[key].get("sha256") == entry.get("sha256"):  # references have none
+            return
+        cfg = make_config(entry["scenario"])
+        m = run_episodes(make(cfg), cfg, episodes=EPISODES, seed=EVAL_SEED)
+        record[key] = {**entry, "success": float(m.success_rate), "targets": float(m.tracked_targets.mean()),
+                       "return": float(m.returns.mean()), "bound": float(m.reachability_bound)}
+        atomic_write_json(SIZES_RECORD, dict(sorted(record.items())))
+        print(f"evaluated {key}: success {m.success_rate:.3f}", file=sys.stderr)
+
+    for label, folder, size in size_policies():
+        ckpt = latest_checkpoint(folder)
+        if ckpt is None:
+            continue
+        spec = RunSpec.load(folder)
+        entry = {"label": label, "scenario": size, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed,
+                 "steps": checkpoint_steps(ckpt), "budget": spec.train.total_steps,
+                 "sha256": hashlib.sha256((ckpt / "state.pt").read_bytes()).hexdigest()}
+        measure(f"{entry['run']} on {size}", entry,
+                lambda cfg, f=folder, c=ckpt: load_trained_policy(f, deterministic=True, checkpoint=c, env=cfg)[1])
+    for ref in REFERENCES:
+        for size in SIZES:
+            measure(f"{ref} on {size}", {"label": ref, "scenario": size},
+                    lambda cfg, r=ref: make_policy(r, cfg, seed=0))
+    write_sizes(record)
+    return 0
+
+
+def write_sizes(record: dict[str, dict]) -> None:
+    """results/transfer_sizes.md and .png from the record: one column per size, one row per kind of policy."""
+    labels = [ZERO_SHOT, FINE_TUNED, SIZE_SPECIFIC, SIZE_SPECIFIC_PAPER, *REFERENCES]
+    rows = {label: {size: [r for r in record.values() if r["label"] == label and r["scenario"] == size]
+                    for size in SIZES} for label in labels}
+    rows = {label: by_size for label, by_size in rows.items() if any(by_size.values())}
+
+    def steps(results: list[dict]) -> str:
+        if not results or "steps" not in results[0]:
+            return ""
+        return "; ".join(f"seed {r['seed']}: {r['steps']:,}" + ("" if r["steps"] >= r["budget"] else
+                                                                 f" of {r['budget']:,}") for r in results)
+
+    lines = ["# Zero-shot, fine-tuned and size-specific policies on 3v3, 5v5 and 10v10", "",
+             "Made by `python scripts/transfer.py sizes` from `results/transfer_sizes.json`, its record of every "
+             "evaluation (with the SHA-256 of the checkpoint). Success rate, then distinct targets tracked, on the "
+             "same 100 held-out episodes per size (seed 12345), the policy's most likely action; a learned cell is "
+             "the mean over seeds, then each seed. The zero-shot policy is the exported 3v3 policy "
+             "(`pretrained/fmasac_3v3_defaults`, today's defaults, 1,005,600 steps); the fine-tuned ones start from "
+             f"it and train {FINETUNE_STEPS:,} steps on the size without the SER bonus (`swarmtrack train "
+             "--init-from`); the size-specific ones train from scratch on the size, at their latest checkpoint "
+             "(steps below: a run short of its budget had not finished it). `results/transfer.md` has five 3v3 "
+             "seeds of the zero-shot policies on more scenarios.", "",
+             "| policy | " + " | ".join(SIZES) + " |", "|---|" + "---|" * len(SIZES)]
+    for label, by_size in rows.items():
+        lines.append(f"| {label} | " + " | ".join(
+            "–" if not by_size[s] else f"{cell(by_size[s], 'success', 3)} / {cell(by_size[s], 'targets', 2)}"
+            for s in SIZES) + " |")
+    bounds = {s: rows["oracle"][s][0]["bound"] for s in SIZES} if "oracle" in rows else {}
+    lines += ["| reachability bound | " + " | ".join(f"{bounds[s]:.2f}" if s in bounds else "–" for s in SIZES) + " |",
+              "", "Checkpoints evaluated (env steps):", ""]
+    for label, by_size in rows.items():
+        for size in SIZES:
+            if shown := steps(by_size[size]):
+                lines.append(f"- {label}, {size}: {shown}")
+    lines.append("")
+    (RESULTS / "transfer_sizes.md").write_text("\n".join(lines))
+    print(f"wrote {RESULTS / 'transfer_sizes.md'}")
+    write_figure({label: {s: v for s, v in by_size.items() if v} for label, by_size in rows.items()},
+                 RESULTS / "transfer_sizes.png", "Zero-shot, fine-tuned and size-specific FMASAC")
 
 
 def cell(results: list[dict] | None, key: str, digits: int) -> str:
@@ -190,16 +305,17 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
     if FINETUNED not in rows:
         lines += ["", f"No fine-tuned run has finished yet (`python scripts/transfer.py finetune`: "
                   f"{FINETUNE_STEPS:,} steps on each of {', '.join(FINETUNE_SCENARIOS)} from each 3v3 FMASAC run)."]
-    lines += ["", "Size-specific policies on 5v5 and 10v10 are not in this table: those runs have not been trained "
-              "yet.", ""]
+    lines += ["", "Size-specific and fine-tuned policies on 5v5 and 10v10, beside the exported 3v3 policy: "
+              "`results/transfer_sizes.md` (`python scripts/transfer.py sizes`).", ""]
     (RESULTS / "transfer.md").write_text("\n".join(lines))
     print(f"wrote {RESULTS / 'transfer.md'}")
 
 
-def write_figure(rows: dict[str, dict[str, list[dict]]]) -> None:
+def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / "transfer.png",
+                 title: str = "Trained on 3v3, evaluated on larger swarms") -> None:
     from matplotlib.figure import Figure
 
-    sizes = ("3v3", "5v5", "10v10")
+    sizes = SIZES
     fig = Figure(figsize=(6.4, 4.0), dpi=120)
     ax = fig.add_subplot()
     for name, by_scen in rows.items():
@@ -214,12 +330,12 @@ def write_figure(rows: dict[str, dict[str, list[dict]]]) -> None:
     ax.set_xticks(range(len(sizes)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in sizes])
     ax.set_ylim(0, 1.02)
     ax.set_ylabel("held-out success rate")
-    ax.set_title("Trained on 3v3, evaluated on larger swarms")
+    ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
-    fig.savefig(RESULTS / "transfer.png")
-    print(f"wrote {RESULTS / 'transfer.png'}")
+    fig.savefig(dest)
+    print(f"wrote {dest}")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ from swarmtrack.algos import FMASAC, MAPPO, FMASACConfig, MAPPOConfig
 from swarmtrack.env import make_config, vector_env
 from swarmtrack.env.observations import TARGET_FEATURES, UAV_FEATURES, ObsLayout
 from swarmtrack.nn import EntitySetEncoder, InputLayout
-from swarmtrack.nn.sets import masked_pool
+from swarmtrack.nn.features import MEMORY_FEATURES
+from swarmtrack.nn.sets import encode_and_pool, masked_pool
 from swarmtrack.train.loop import env_spec
 
 
@@ -28,12 +29,42 @@ def test_split_reads_each_block_and_refuses_a_wrong_width():
     layout = InputLayout(n_uavs=2, n_targets=2, n_actions=3, memory=False)
     width = 4 + 2 * TARGET_FEATURES + UAV_FEATURES + 3 + 2
     x = torch.arange(width, dtype=torch.float32)
-    own, targets, target_mask, uavs, _ = layout.split(x)
+    own, (targets,), target_mask, uavs, _ = layout.split(x)  # without memory a target token has one part
     assert own.tolist() == [0, 1, 2, 3, 20, 21, 22]  # own block, then the last action (the id is not read)
     assert targets[1].tolist() == [9, 10, 11, 12, 13] and uavs[0].tolist() == [14, 15, 16, 17, 18, 19]
     assert target_mask.tolist() == [True, True]
     with pytest.raises(ValueError, match="agent input has"):
         layout.split(torch.zeros(width + 1))
+
+
+def test_split_with_memory_gives_each_target_its_observation_and_memory_parts():
+    layout = InputLayout(n_uavs=2, n_targets=2, n_actions=3, memory=True)
+    width = 4 + 2 * TARGET_FEATURES + UAV_FEATURES + 2 * MEMORY_FEATURES + 3 + 2
+    x = torch.arange(width, dtype=torch.float32)
+    _, (seen, memory), target_mask, _, _ = layout.split(x)
+    assert seen[0].tolist() == [4, 5, 6, 7, 8] and memory[1].tolist() == [27, 28, 29, 30, 31, 32, 33]
+    assert target_mask.tolist() == [True, True]
+
+
+def test_encoding_only_the_masked_in_tokens_matches_the_dense_form():
+    """encode_and_pool skips the empty slots; the dense form encodes every slot and masks after. The
+    same max to the bit, the same mean and weight gradients up to the rounding of a sum's order."""
+    torch.manual_seed(0)
+    layer = torch.nn.Linear(7, 16)
+    parts = (torch.randn(4, 9, 6, 3), torch.randn(4, 9, 6, 4))
+    mask = torch.rand(4, 9, 6) < 0.3
+    mask[0, 0] = False  # an empty set
+    mask[1, 2] = True  # a full one
+    dense = masked_pool(torch.relu(layer(torch.cat(parts, -1))), mask)
+    sparse = encode_and_pool(layer, parts, mask)
+    assert torch.equal(dense[..., 16:], sparse[..., 16:]) and torch.equal(sparse[0, 0], torch.zeros(32))
+    torch.testing.assert_close(dense, sparse, rtol=1e-6, atol=1e-6)
+    assert not torch.equal(sparse[1, 2], torch.zeros(32))
+    for a, b in zip(torch.autograd.grad(dense.square().sum(), [layer.weight, layer.bias]),
+                    torch.autograd.grad(sparse.square().sum(), [layer.weight, layer.bias]), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    # a set with no slots at all (one UAV has no neighbours)
+    assert encode_and_pool(layer, torch.zeros(5, 0, 7), torch.zeros(5, 0, dtype=torch.bool)).shape == (5, 32)
 
 
 def rollout_obs(scenario: str, steps: int = 30, seed: int = 1) -> torch.Tensor:

@@ -42,7 +42,10 @@ class RecurrentAgentNet(nn.Module):
         B, T, n, _ = x.shape
         if self.per_step and h0 is None and T > 1:
             return unroll_per_step(self, x), None
-        z = F.relu(self.encoder(x)).permute(1, 0, 2, 3).reshape(T, B * n, self.hidden_dim)
+        if getattr(self.encoder, "time_major", False):  # it reads a time-major view as cheaply: no copy after
+            z = F.relu(self.encoder(x.transpose(0, 1))).reshape(T, B * n, self.hidden_dim)
+        else:
+            z = F.relu(self.encoder(x)).permute(1, 0, 2, 3).reshape(T, B * n, self.hidden_dim)
         y, h = self.gru(z, h0)
         out = self.head(y).reshape(T, B, n, -1).permute(1, 0, 2, 3)
         return out, h

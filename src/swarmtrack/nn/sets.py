@@ -24,6 +24,7 @@ no weight's shape depends on n or m (``tests/test_sets.py``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -49,8 +50,9 @@ class InputLayout:
         return TARGET_FEATURES + (MEMORY_FEATURES if self.memory else 0)
 
     def split(self, x: torch.Tensor):
-        """x [..., in] -> (own and last action [..., 4 + N_a], target tokens [..., m, F_t], their mask,
-        neighbour tokens [..., n - 1, 6], their mask)."""
+        """x [..., in] -> (own and last action [..., 4 + N_a], target tokens [..., m, F_t] as the tuple of
+        their parts (the observation's block and, with memory, the memory's: joined only for the tokens
+        that are encoded), their mask, neighbour tokens [..., n - 1, 6], their mask)."""
         m, k = self.n_targets, self.n_uavs - 1
         lead = x.shape[:-1]
         t0 = OWN_FEATURES
@@ -60,12 +62,11 @@ class InputLayout:
         expected = a0 + self.n_actions + self.n_uavs
         if x.shape[-1] != expected:
             raise SwarmtrackError(f"agent input has {x.shape[-1]} values, the layout {self} has {expected}")
-        targets = x[..., t0:u0].reshape(*lead, m, TARGET_FEATURES)
-        target_mask = targets[..., 0] > 0.5
+        targets = (x[..., t0:u0].reshape(*lead, m, TARGET_FEATURES),)
+        target_mask = targets[0][..., 0] > 0.5
         if self.memory:
-            memory = x[..., m0:a0].reshape(*lead, m, MEMORY_FEATURES)
-            targets = torch.cat([targets, memory], -1)
-            target_mask = target_mask | (memory[..., 0] > 0.5)
+            targets += (x[..., m0:a0].reshape(*lead, m, MEMORY_FEATURES),)
+            target_mask = target_mask | (targets[1][..., 0] > 0.5)
         uavs = x[..., u0:m0].reshape(*lead, k, UAV_FEATURES)
         own = torch.cat([x[..., :t0], x[..., a0 : a0 + self.n_actions]], -1)
         return own, targets, target_mask, uavs, uavs[..., 0] > 0.5
@@ -83,9 +84,35 @@ def masked_pool(tokens: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     return torch.cat([mean, kept.amax(-2)], -1)
 
 
+def encode_and_pool(layer: nn.Linear, tokens: torch.Tensor | tuple[torch.Tensor, ...],
+                    mask: torch.Tensor) -> torch.Tensor:
+    """masked_pool(relu(layer(tokens)), mask), computed on the masked-in tokens only.
+
+    tokens [..., k, F] (or a tuple of parts [..., k, F_i], joined along F), mask [..., k] -> [..., 2H].
+    A masked-out token adds nothing to the mean or the max, so it need not go through the layer: on
+    10v10 about one token in ten is in sight or remembered, and the dense form spent most of an
+    update encoding and pooling empty slots (docs/speed.md). The max is the dense form's to the bit;
+    the mean and the gradients differ from it only in the order of a sum (``tests/test_sets.py``)."""
+    parts = tokens if isinstance(tokens, tuple) else (tokens,)
+    lead, k = mask.shape[:-1], mask.shape[-1]
+    rows = math.prod(lead)
+    H = layer.out_features
+    where = mask.reshape(-1).nonzero().squeeze(1)  # the masked-in tokens, in order
+    owner = where // k  # the set each belongs to
+    chosen = torch.cat([part.reshape(-1, part.shape[-1]).index_select(0, where) for part in parts], -1)  # [P, F]
+    h = F.relu(layer(chosen))  # [P, H]
+    total = h.new_zeros(rows, H).index_add(0, owner, h)
+    count = torch.bincount(owner, minlength=rows).clamp(min=1).to(h.dtype)
+    # include_self: the max starts at 0, an empty set's value; no token is negative after the ReLU
+    peak = h.new_zeros(rows, H).scatter_reduce(0, owner.unsqueeze(1).expand(-1, H), h, "amax", include_self=True)
+    return torch.cat([total / count.unsqueeze(1), peak], -1).reshape(*lead, 2 * H)
+
+
 class EntitySetEncoder(nn.Module):
     """Flat agent input -> [..., hidden]: the UAV's own values and the pooled target and neighbour sets,
     mixed by one Linear layer (the recurrent network applies its ReLU and GRU after it)."""
+
+    time_major = True  # the tokens are gathered row by row, so a [T, B, ...] view of the input costs no copy
 
     def __init__(self, layout: InputLayout, hidden_dim: int):
         super().__init__()
@@ -96,8 +123,8 @@ class EntitySetEncoder(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         own, targets, target_mask, uavs, uav_mask = self.layout.split(x)
-        return self.mix(torch.cat([own, masked_pool(F.relu(self.target(targets)), target_mask),
-                                   masked_pool(F.relu(self.neighbour(uavs)), uav_mask)], -1))
+        return self.mix(torch.cat([own, encode_and_pool(self.target, targets, target_mask),
+                                   encode_and_pool(self.neighbour, uavs, uav_mask)], -1))
 
 
 @dataclass(frozen=True)

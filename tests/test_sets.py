@@ -67,6 +67,21 @@ def test_encoding_only_the_masked_in_tokens_matches_the_dense_form():
     assert encode_and_pool(layer, torch.zeros(5, 0, 7), torch.zeros(5, 0, dtype=torch.bool)).shape == (5, 32)
 
 
+def test_the_encoder_is_one_linear_layer_over_the_joined_parts():
+    """forward sums each part through its own columns of mix's weight: the same as mix(cat(parts)),
+    on the inputs of real 3v3 episodes (targets in sight and remembered, neighbours in range)."""
+    learner = sets_learner("3v3")
+    obs = rollout_obs("3v3")
+    actions = torch.randint(0, 5, (obs.shape[0], obs.shape[1] - 1, 3), generator=torch.Generator().manual_seed(0))
+    x = learner.inputs({"obs": obs, "actions": actions})
+    enc = learner.actor.nets[0].encoder
+    own, targets, target_mask, uavs, uav_mask = enc.layout.split(x)
+    assert target_mask.any() and uav_mask.any() and not target_mask.all()
+    joined = torch.cat([own, encode_and_pool(enc.target, targets, target_mask),
+                        encode_and_pool(enc.neighbour, uavs, uav_mask)], -1)
+    torch.testing.assert_close(enc(x), enc.mix(joined), rtol=1e-5, atol=1e-6)
+
+
 def rollout_obs(scenario: str, steps: int = 30, seed: int = 1) -> torch.Tensor:
     """[B, T, n, obs_dim] of random-action episodes from their start: real masks, memory that fills."""
     env = vector_env(scenario, num_envs=6, seed=seed)

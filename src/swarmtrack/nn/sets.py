@@ -123,8 +123,15 @@ class EntitySetEncoder(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         own, targets, target_mask, uavs, uav_mask = self.layout.split(x)
-        return self.mix(torch.cat([own, encode_and_pool(self.target, targets, target_mask),
-                                   encode_and_pool(self.neighbour, uavs, uav_mask)], -1))
+        pooled = (encode_and_pool(self.target, targets, target_mask), encode_and_pool(self.neighbour, uavs, uav_mask))
+        # mix([own | pooled targets | pooled neighbours]) as the sum of each part through its columns of the
+        # weight: the same layer, without writing (and back-propagating) the joined 265-wide input
+        a, width = own.shape[-1], pooled[0].shape[-1]
+        weight, lead = self.mix.weight, own.shape[:-1]
+        out = torch.addmm(self.mix.bias, own.reshape(-1, a), weight[:, :a].T)
+        for k, part in enumerate(pooled):
+            out = out + part.reshape(-1, width) @ weight[:, a + k * width : a + (k + 1) * width].T
+        return out.reshape(*lead, -1)
 
 
 @dataclass(frozen=True)

@@ -243,22 +243,25 @@ def write_sizes(record: dict[str, dict]) -> None:
 
     lines = ["# Zero-shot, fine-tuned and size-specific policies on 3v3, 5v5 and 10v10", "",
              "Made by `python scripts/transfer.py sizes` from `results/transfer_sizes.json`, its record of every "
-             "evaluation (with the SHA-256 of the checkpoint). Success rate, then distinct targets tracked, on the "
-             "same 100 held-out episodes per size (seed 12345), the policy's most likely action; a learned cell is "
-             "the mean over seeds, then each seed. The zero-shot policy is the exported 3v3 policy "
+             "evaluation (with the SHA-256 of the checkpoint). Success rate, distinct targets tracked and mean return "
+             "on the same 100 held-out episodes per size (seed 12345), the policy's most likely action; a learned "
+             "cell is the mean over seeds, then each seed. The zero-shot policy is the exported 3v3 policy "
              "(`pretrained/fmasac_3v3_defaults`, today's defaults, 1,005,600 steps); the fine-tuned ones start from "
              f"it and train {FINETUNE_STEPS:,} steps on the size without the SER bonus (`swarmtrack train "
              "--init-from`); the size-specific ones train from scratch on the size, at their latest checkpoint "
-             "(steps below: a run short of its budget had not finished it). `results/transfer.md` has five 3v3 "
-             "seeds of the zero-shot policies on more scenarios.", "",
-             "| policy | " + " | ".join(SIZES) + " |", "|---|" + "---|" * len(SIZES)]
-    for label, by_size in rows.items():
-        lines.append(f"| {label} | " + " | ".join(
-            "–" if not by_size[s] else f"{cell(by_size[s], 'success', 3)} / {cell(by_size[s], 'targets', 2)}"
-            for s in SIZES) + " |")
+             "(steps below, each run's own: a run short of its budget had not finished it). "
+             "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SIZES} if "oracle" in rows else {}
-    lines += ["| reachability bound | " + " | ".join(f"{bounds[s]:.2f}" if s in bounds else "–" for s in SIZES) + " |",
-              "", "Checkpoints evaluated (env steps):", ""]
+    for title, key, digits in (("Success rate", "success", 3), ("Distinct targets tracked (of m)", "targets", 2),
+                               ("Mean return (what training maximises)", "return", 1)):
+        lines += [f"{title}:", "", "| policy | " + " | ".join(SIZES) + " |", "|---|" + "---|" * len(SIZES)]
+        lines += [f"| {label} | " + " | ".join(cell(by_size[s], key, digits) for s in SIZES) + " |"
+                  for label, by_size in rows.items()]
+        if key == "success":
+            lines.append("| reachability bound | " + " | ".join(f"{bounds[s]:.2f}" if s in bounds else "–"
+                                                              for s in SIZES) + " |")
+        lines.append("")
+    lines += ["Checkpoints evaluated (env steps):", ""]
     for label, by_size in rows.items():
         for size in SIZES:
             if shown := steps(by_size[size]):
@@ -328,7 +331,7 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
                 ax.plot([k] * len(by_scen[s]), [r["success"] for r in by_scen[s]], ".", color=ax.lines[-1].get_color(),
                         alpha=0.5)
     ax.set_xticks(range(len(sizes)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in sizes])
-    ax.set_ylim(0, 1.02)
+    ax.set_ylim(-0.03, 1.03)  # a policy at 0 stays visible above the axis
     ax.set_ylabel("held-out success rate")
     ax.set_title(title)
     ax.grid(alpha=0.3)

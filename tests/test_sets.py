@@ -63,6 +63,8 @@ def test_encoding_only_the_masked_in_tokens_matches_the_dense_form():
     for a, b in zip(torch.autograd.grad(dense.square().sum(), [layer.weight, layer.bias]),
                     torch.autograd.grad(sparse.square().sum(), [layer.weight, layer.bias]), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
+    # nothing in any set (no target in sight yet): zeros
+    assert torch.equal(encode_and_pool(layer, parts, torch.zeros_like(mask)), torch.zeros(4, 9, 32))
     # a set with no slots at all (one UAV has no neighbours)
     assert encode_and_pool(layer, torch.zeros(5, 0, 7), torch.zeros(5, 0, dtype=torch.bool)).shape == (5, 32)
 

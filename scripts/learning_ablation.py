@@ -199,14 +199,13 @@ def checkpoint_at(folder: Path, milestone: int) -> Path | None:
 
 def heldout(folder: Path, ckpt: Path) -> dict:
     """Success and return of a checkpoint on the held-out episodes, cached beside the run folder."""
-    import hashlib
-
     from swarmtrack.eval import EVAL_SEED, run_episodes
     from swarmtrack.io import atomic_write_bytes
     from swarmtrack.train import load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_digest
 
     cache = RUNS / "evals" / f"{folder.name}_{ckpt.name}.json"
-    digest = hashlib.sha256((ckpt / "state.pt").read_bytes()).hexdigest()  # a folder trained again is not reused
+    digest = checkpoint_digest(ckpt)  # a folder trained again is not reused
     if cache.exists():
         cached = json.loads(cache.read_text())
         if "tracked_targets" in cached and cached.get("sha256", digest) == digest:  # older caches lack both

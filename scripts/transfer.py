@@ -105,19 +105,24 @@ def learned_runs() -> dict[str, list[Path]]:
     return out
 
 
-def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
-    """Cached {success, targets, return} of one policy on one scenario."""
+def score(make, scenario: str, overrides: dict) -> dict:
+    """{success, targets, return, bound} of the policy ``make(cfg)`` on the held-out episodes of a scenario."""
     from swarmtrack.env import make_config
     from swarmtrack.eval import EVAL_SEED, run_episodes
 
+    cfg = make_config(scenario, **overrides)
+    m = run_episodes(make(cfg), cfg, episodes=EPISODES, seed=EVAL_SEED)
+    return {"success": float(m.success_rate), "targets": float(m.tracked_targets.mean()),
+            "return": float(m.returns.mean()), "bound": float(m.reachability_bound)}
+
+
+def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
+    """Cached {success, targets, return, bound} of one policy on one scenario."""
     key = "".join(c if c.isalnum() else "-" for c in f"{policy_name}_{scenario}_{sorted(overrides.items())}")
     path = CACHE / f"{key}.json"
     if path.exists():
         return json.loads(path.read_text())
-    cfg = make_config(scenario, **overrides)
-    m = run_episodes(make(cfg), cfg, episodes=EPISODES, seed=EVAL_SEED)
-    result = {"success": float(m.success_rate), "targets": float(m.tracked_targets.mean()),
-              "return": float(m.returns.mean()), "bound": float(m.reachability_bound)}
+    result = score(make, scenario, overrides)
     CACHE.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result))
     return result
@@ -189,26 +194,19 @@ def size_policies() -> list[tuple[str, Path, str]]:
 
 def sizes() -> int:
     """Evaluate what the record lacks (or holds for another checkpoint), then write the sizes table."""
-    import hashlib
-
-    from swarmtrack.env import make_config
-    from swarmtrack.eval import EVAL_SEED, run_episodes
     from swarmtrack.io import atomic_write_json
     from swarmtrack.policies import make_policy
     from swarmtrack.train import RunSpec, load_trained_policy
-    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
+    from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
 
     record = json.loads(SIZES_RECORD.read_text()) if SIZES_RECORD.exists() else {}
 
     def measure(key: str, entry: dict, make) -> None:
         if key in record and record[key].get("sha256") == entry.get("sha256"):  # references have none
             return
-        cfg = make_config(entry["scenario"])
-        m = run_episodes(make(cfg), cfg, episodes=EPISODES, seed=EVAL_SEED)
-        record[key] = {**entry, "success": float(m.success_rate), "targets": float(m.tracked_targets.mean()),
-                       "return": float(m.returns.mean()), "bound": float(m.reachability_bound)}
+        record[key] = {**entry, **score(make, entry["scenario"], {})}
         atomic_write_json(SIZES_RECORD, dict(sorted(record.items())))
-        print(f"evaluated {key}: success {m.success_rate:.3f}", file=sys.stderr)
+        print(f"evaluated {key}: success {record[key]['success']:.3f}", file=sys.stderr)
 
     for label, folder, size in size_policies():
         ckpt = latest_checkpoint(folder)
@@ -217,7 +215,7 @@ def sizes() -> int:
         spec = RunSpec.load(folder)
         entry = {"label": label, "scenario": size, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed,
                  "steps": checkpoint_steps(ckpt), "budget": spec.train.total_steps,
-                 "sha256": hashlib.sha256((ckpt / "state.pt").read_bytes()).hexdigest()}
+                 "sha256": checkpoint_digest(ckpt)}
         measure(f"{entry['run']} on {size}", entry,
                 lambda cfg, f=folder, c=ckpt: load_trained_policy(f, deterministic=True, checkpoint=c, env=cfg)[1])
     for ref in REFERENCES:
@@ -318,19 +316,18 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
                  title: str = "Trained on 3v3, evaluated on larger swarms") -> None:
     from matplotlib.figure import Figure
 
-    sizes = SIZES
     fig = Figure(figsize=(6.4, 4.0), dpi=120)
     ax = fig.add_subplot()
     for name, by_scen in rows.items():
-        shown = [k for k, s in enumerate(sizes) if by_scen.get(s)]
-        means = [np.mean([r["success"] for r in by_scen[sizes[k]]]) for k in shown]
+        shown = [k for k, s in enumerate(SIZES) if by_scen.get(s)]
+        means = [np.mean([r["success"] for r in by_scen[SIZES[k]]]) for k in shown]
         style = "-o" if name not in REFERENCES else "--s"
         ax.plot(shown, means, style, label=name)
-        for k, s in enumerate(sizes):  # each seed as a dot
+        for k, s in enumerate(SIZES):  # each seed as a dot
             if len(by_scen.get(s, [])) > 1:
                 ax.plot([k] * len(by_scen[s]), [r["success"] for r in by_scen[s]], ".", color=ax.lines[-1].get_color(),
                         alpha=0.5)
-    ax.set_xticks(range(len(sizes)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in sizes])
+    ax.set_xticks(range(len(SIZES)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in SIZES])
     ax.set_ylim(-0.03, 1.03)  # a policy at 0 stays visible above the axis
     ax.set_ylabel("held-out success rate")
     ax.set_title(title)

@@ -9,6 +9,7 @@ trusts only complete folders, so a half-written one is never read.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 from pathlib import Path
@@ -82,6 +83,12 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
             return candidate
     complete = sorted(p for p in root.glob(CHECKPOINT_GLOB) if (p / STATE_FILE).exists())
     return complete[-1] if complete else None
+
+
+def checkpoint_digest(checkpoint: Path) -> str:
+    """SHA-256 of a checkpoint's state.pt: what a record made from it (a fine-tune's ``init_from``, a
+    cached evaluation) checks to tell that the checkpoint is still the one it was made from."""
+    return hashlib.sha256((checkpoint / STATE_FILE).read_bytes()).hexdigest()
 
 
 def load_state(checkpoint: Path) -> dict[str, Any]:

@@ -16,7 +16,6 @@ run can be rebuilt from its folder; a resume before the first checkpoint copies 
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +23,7 @@ import torch
 
 from ..errors import SwarmtrackError
 from ..layout import CHECKPOINTS_DIR, CONFIG_FILE, STATE_FILE
-from .checkpoint import checkpoint_steps, latest_checkpoint, load_state
+from .checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint, load_state
 
 
 def resolve_source(source: str | Path) -> tuple[Path, Path]:
@@ -44,8 +43,8 @@ def resolve_source(source: str | Path) -> tuple[Path, Path]:
 def describe_source(source: str | Path) -> dict[str, Any]:
     """What config.yaml records of the source (``init_from``), before any weight is copied."""
     run, ckpt = resolve_source(source)
-    digest = hashlib.sha256((ckpt / STATE_FILE).read_bytes()).hexdigest()
-    return {"run": str(run), "checkpoint": ckpt.name, "env_steps": checkpoint_steps(ckpt), "sha256": digest}
+    return {"run": str(run), "checkpoint": ckpt.name, "env_steps": checkpoint_steps(ckpt),
+            "sha256": checkpoint_digest(ckpt)}
 
 
 def fits(module: torch.nn.Module, weights: Any) -> bool:
@@ -62,7 +61,7 @@ def warm_start(learner: Any, init_from: dict[str, Any]) -> list[str]:
     ckpt = Path(init_from["run"]) / CHECKPOINTS_DIR / init_from["checkpoint"]
     if not (ckpt / STATE_FILE).is_file():
         raise SwarmtrackError(f"init_from: {ckpt} is gone; this run starts from its weights")
-    if hashlib.sha256((ckpt / STATE_FILE).read_bytes()).hexdigest() != init_from["sha256"]:
+    if checkpoint_digest(ckpt) != init_from["sha256"]:
         raise SwarmtrackError(f"init_from: {ckpt / STATE_FILE} has changed since this run recorded it")
     saved = load_state(ckpt).get("learner")
     if not isinstance(saved, dict):

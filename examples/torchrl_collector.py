@@ -12,6 +12,7 @@ categorical over the heading-rate choices; put your loss and optimiser where the
 from __future__ import annotations
 
 import argparse
+from inspect import signature
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -44,8 +45,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
                                 log_prob_key=("agents", "log_prob"))
 
     frames = args.num_envs * args.episode_limit  # one batch = one episode of every env
-    collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames * args.batches,
-                          auto_register_policy_transforms=False)
+    # torchrl 0.15 warns unless told whether to add recurrent-policy transforms (this MLP needs none);
+    # 0.11, which BenchMARL 1.5 holds to, has no such option
+    quiet = {"auto_register_policy_transforms": False} if "auto_register_policy_transforms" in signature(
+        Collector.__init__).parameters else {}
+    collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames * args.batches, **quiet)
     summary = {}
     for k, batch in enumerate(collector):  # batch: [num_envs, episode_limit]
         # ... your loss on `batch` and optimiser step go here ...

@@ -3,10 +3,12 @@
     python scripts/run_timing.py                      # on a quiet machine; writes results/run_timing.json
     python scripts/run_timing.py --scenario 10v10     # writes results/run_timing_10v10.json
     python scripts/run_timing.py --scenario 10v10 --out before.json   # e.g. from a checkout of an older commit
+    python scripts/run_timing.py --scenario 10v10 --set batch_size=10 --out b10.json   # settings as `train --set`
 
 Times the run's own code (a rollout of 8 episodes, one update on a minibatch of 32 episodes, one
 32-episode validation, one checkpoint) with one torch thread, after a warm-up, and multiplies each
-by how often a full 1,005,600-step run calls it. Nothing else should run meanwhile.
+by how often a full 1,005,600-step run calls it (`--set` settings included, e.g. the minibatch size and
+updates per episode). Nothing else should run meanwhile.
 """
 
 from __future__ import annotations
@@ -34,18 +36,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="3v3")
     parser.add_argument("--out", type=Path, help="where to write (default results/run_timing[_SCENARIO].json)")
+    parser.add_argument("--set", nargs="*", metavar="KEY=VALUE", help="settings, as for `swarmtrack train --set`")
     args = parser.parse_args()
     import numpy as np
     import torch
 
+    from swarmtrack.cli import parse_overrides
     from swarmtrack.env.config import ser_weight
     from swarmtrack.io import atomic_write_json, provenance
     from swarmtrack.train.loop import Run, RunSpec
     from swarmtrack.train.rollout import collect_episodes
 
     torch.set_num_threads(1)
+    settings = parse_overrides(args.set)
     out = Path(tempfile.mkdtemp()) / "run"
-    run = Run.create(out, RunSpec.from_settings("fmasac", args.scenario, 0, {}, total_steps=1_005_000))
+    run = Run.create(out, RunSpec.from_settings("fmasac", args.scenario, 0, settings,
+                                                 total_steps=1_005_000))
     tc, cfg = run.spec.train, run.spec.env_config
 
     def rollout() -> None:
@@ -69,11 +75,12 @@ def main() -> None:
     shutil.rmtree(out.parent, ignore_errors=True)
 
     episodes = STEPS // cfg.episode_limit
-    counts = {"rollout": episodes // tc.num_envs, "update": episodes - tc.batch_size,  # once a minibatch is in
+    counts = {"rollout": episodes // tc.num_envs, "update": round((episodes - tc.batch_size) * tc.updates_per_episode),
+              # updates start once a minibatch is in
               "validation": STEPS // tc.eval_interval + 1, "checkpoint": STEPS // tc.checkpoint_interval + 1}
     parts = {k: counts[k] * per[k] for k in per}
     total = sum(parts.values())
-    result = {"scenario": args.scenario, "per_call_s": per, "calls": counts,
+    result = {"scenario": args.scenario, "settings": settings, "per_call_s": per, "calls": counts,
               "parts_s": parts, "total_s": total, "total_min": total / 60,
               "provenance": provenance()}
     dest = args.out or ROOT / "results" / ("run_timing.json" if args.scenario == "3v3" else

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def load(name: str):
     spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # BenchMARL pickles the task class, by its module's name
     spec.loader.exec_module(module)
     return module
 
@@ -43,3 +45,50 @@ def test_sb3_supersuit_ppo_trains_and_its_workers_draw_their_own_episodes(capsys
     result = example.main(["--workers", "2", "--steps", "600", "--episode-limit", "10", "--eval-episodes", "2"])
     assert 0 <= result["tracking_fraction"] <= 1
     assert "PPO (shared) after 600 UAV-steps on 3v3" in capsys.readouterr().out
+
+
+def benchmarl_example():
+    pytest.importorskip("benchmarl", reason="benchmarl is not installed (pip install -e '.[benchmarl]')")
+    return load("benchmarl_task")
+
+
+@pytest.mark.parametrize("route", ["batched", "pettingzoo"])
+def test_benchmarl_task_gives_every_worker_its_own_episodes(route):
+    example = benchmarl_example()
+    from torchrl.envs import SerialEnv
+
+    def first_observations(seed):
+        task = example.Swarmtrack.TRACKING.get_task(config={"scenario": "3v3", "route": route})
+        make = task.get_env_fun(num_envs=2, continuous_actions=False, seed=seed, device="cpu")
+        env = make() if route == "batched" else SerialEnv(2, make)  # what BenchMARL does with each route
+        obs = env.reset()["agents", "observation"]
+        env.close()
+        return obs
+
+    obs = first_observations(3)
+    assert obs.shape[:2] == (2, 3) and not obs[0].equal(obs[1])  # worker 0's UAVs against worker 1's
+    assert obs.equal(first_observations(3)) and not obs.equal(first_observations(4))
+
+
+@pytest.mark.parametrize(("algo", "route"), [("mappo", "batched"), ("qmix", "pettingzoo")])
+def test_benchmarl_trains_and_is_scored_on_held_out_episodes(tmp_path, capsys, algo, route):
+    example = benchmarl_example()
+    result = example.main(["--algo", algo, "--route", route, "--frames", "400", "--frames-per-batch", "200",
+                           "--train-iters", "2", "--episode-limit", "10", "--eval-episodes", "4",
+                           "--out", str(tmp_path)])
+    assert 0 <= result["success_rate"] <= 1 and 0 <= result["tracked_targets"] <= 3
+    assert f"BenchMARL {algo} ({route}) after 400 frames on 3v3" in capsys.readouterr().out
+    logged = {p.stem for p in tmp_path.glob("*/*/scalars/*.csv")}
+    assert {"collection_agents_info_tracked", "collection_agents_info_collision"} <= logged  # the task's infos
+
+
+def test_benchmarl_policy_is_scored_on_its_most_likely_action(tmp_path):
+    example = benchmarl_example()
+    from swarmtrack.env.torchrl_env import torchrl_env
+
+    task = example.Swarmtrack.TRACKING.get_task(config={"scenario": "3v3"})
+    experiment = example.experiment_for("mappo", task, 400, 0, tmp_path, frames_per_batch=200, train_iters=2)
+    td = torchrl_env("3v3", num_envs=16, seed=1).reset()
+    actions = example.HeldOutPolicy(experiment.policy, "mappo").act(td["agents", "observation"].numpy())
+    logits = experiment.policy(td)["agents", "logits"]  # [16, 3, N_a], the same whatever is sampled
+    assert actions.shape == (16, 3) and np.array_equal(actions, logits.argmax(-1).numpy())

@@ -92,3 +92,17 @@ def test_benchmarl_policy_is_scored_on_its_most_likely_action(tmp_path):
     actions = example.HeldOutPolicy(experiment.policy, "mappo").act(td["agents", "observation"].numpy())
     logits = experiment.policy(td)["agents", "logits"]  # [16, 3, N_a], the same whatever is sampled
     assert actions.shape == (16, 3) and np.array_equal(actions, logits.argmax(-1).numpy())
+
+
+def test_rllib_ppo_trains_repeats_with_its_seed_and_renders(capsys):
+    """Not in CI (RLlib is a 2 GB install); README says when it last ran."""
+    pytest.importorskip("ray.rllib", reason="RLlib is not installed (pip install 'ray[rllib]==2.61.0')")
+    example = load("rllib_ppo")
+    quick = ["--iterations", "2", "--episode-limit", "10", "--batch", "200", "--eval-episodes", "4"]
+    first = example.main(quick)
+    assert 0 <= first["success_rate"] <= 1
+    assert example.main(quick) == first  # the same seed in one process: the same run
+    assert "RLlib PPO (shared) after 2 iterations on 3v3" in capsys.readouterr().out
+    env = example.make_env({"scenario": "3v3", "episode_limit": 10})
+    env.reset(seed=0)
+    env.render()  # RLlib's render(mode) call

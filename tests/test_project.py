@@ -71,3 +71,38 @@ def test_the_package_imports_have_no_cycle():
     for module in sorted(graph):
         if module not in state:
             visit(module, [module])
+
+
+# The only imports kept inside functions, each keeping a dependency out of code that does not need it
+# (README, "Layout"): module -> the modules it may import lazily.
+LAZY_IMPORTS = {
+    "swarmtrack.cli": {".env.render"},  # matplotlib, only to draw
+    "swarmtrack.eval.figures": {"matplotlib.figure"},
+    "swarmtrack.env.pettingzoo_env": {".render", "matplotlib.pyplot"},
+    "swarmtrack.bench": {"mpe2", "vmas", "threadpoolctl"},  # optional peers
+    "swarmtrack.experiments.backends": {"ray"},  # optional extra
+    "swarmtrack.train.logger": {"torch.utils.tensorboard"},  # only when a run logs to TensorBoard
+    "swarmtrack.train.loop": {"fcntl"},  # POSIX only
+    # a worker loads torch only after setting its thread counts
+    "swarmtrack.experiments.grid": {"torch", "..algos", "..train", "..train.loop", "..train.checkpoint"},
+}
+
+
+def test_imports_are_at_module_top_except_the_listed_lazy_ones():
+    import ast
+
+    root = ROOT / "src"
+    found: dict[str, set[str]] = {}
+    for path in sorted((root / "swarmtrack").rglob("*.py")):
+        module = ".".join(path.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
+        for func in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(func):
+                if isinstance(node, ast.Import):
+                    found.setdefault(module, set()).update(a.name for a in node.names)
+                elif isinstance(node, ast.ImportFrom):
+                    found.setdefault(module, set()).add("." * node.level + (node.module or ""))
+    unexpected = {m: sorted(names - LAZY_IMPORTS.get(m, set())) for m, names in found.items()
+                  if names - LAZY_IMPORTS.get(m, set())}
+    assert not unexpected, f"imports inside functions (move them to the module's top): {unexpected}"

@@ -35,14 +35,21 @@ import math
 import os
 import time
 from collections.abc import Callable, Iterable, Sequence
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
+import numba
 import numpy as np
+import torch
 
+from .algos import FMASAC, FMASACConfig
+from .env import make_config, vector_env
+from .env.pettingzoo_env import parallel_env
 from .errors import SwarmtrackError
 from .io import atomic_write_json, provenance
 from .tables import markdown_table
+from .train.loop import env_spec
 
 EPISODE_STEPS = 100
 N_ACTION_SETS = 8  # distinct pre-generated action arrays, cycled
@@ -93,8 +100,6 @@ def _time_steps(step: Callable[[int], bool], reset: Callable[[], Any], seconds: 
 
 def bench_core(scenario: str, num_envs: int, seconds: float) -> dict[str, Any]:
     """The batched core: B envs stepped at once with int64 [B, n] actions, reset when truncated."""
-    from .env import vector_env
-
     env = vector_env(scenario, num_envs=num_envs, seed=0)
     n = env.n_uavs
     rng = np.random.default_rng(ACTION_SEED)
@@ -133,8 +138,6 @@ def _bench_parallel_env(env: Any, what: str, scenario: str, seconds: float) -> d
 
 def bench_wrapper(scenario: str, seconds: float) -> dict[str, Any]:
     """Our PettingZoo ParallelEnv wrapper (one env)."""
-    from .env.pettingzoo_env import parallel_env
-
     env = parallel_env(scenario)
     try:
         return _bench_parallel_env(env, "wrapper", scenario, seconds)
@@ -161,8 +164,7 @@ def bench_vmas(n_agents: int, num_envs: int, seconds: float) -> dict[str, Any]:
     tensor is unsqueezed in place by ``step``, so [B, 1] is made up front). Its discrete space for
     ``simple_spread`` is Discrete(9) (3 x 3 per axis); the size is read from ``env.action_space``.
     """
-    import torch
-    import vmas
+    import vmas  # an optional peer (the bench extra)
 
     env = vmas.make_env("simple_spread", num_envs=num_envs, device="cpu", continuous_actions=False,
                         n_agents=n_agents, seed=0, max_steps=EPISODE_STEPS)
@@ -197,8 +199,6 @@ def _loadavg() -> list[float] | None:
 
 
 def _peer_versions() -> dict[str, str | None]:
-    from importlib.metadata import PackageNotFoundError, version
-
     out: dict[str, str | None] = {}
     for name in ("numba", "torch", "vmas", "mpe2", "pettingzoo"):
         try:
@@ -212,8 +212,6 @@ def _thread_settings() -> dict[str, Any]:
     info: dict[str, Any] = {"cpu_count": os.cpu_count(),
                             "env": {v: os.environ.get(v) for v in THREAD_ENV_VARS}}
     try:
-        import numba
-
         info["numba_threads"] = int(numba.get_num_threads())
     except Exception:  # pragma: no cover - numba is a dependency
         info["numba_threads"] = None
@@ -246,8 +244,6 @@ def run_bench(seconds: float = 2.0, env_counts: Iterable[int] = (1, 64, 1024, 81
         what, scenario, agents, num_envs, agent_steps_per_s, steps_timed, seconds (and resets,
         cpu_seconds).
     """
-    from .env import make_config
-
     if not (seconds > 0 and math.isfinite(seconds)):
         raise SwarmtrackError(f"seconds must be a positive number, got {seconds!r}")
     env_counts = [int(b) for b in env_counts]
@@ -270,7 +266,6 @@ def run_bench(seconds: float = 2.0, env_counts: Iterable[int] = (1, 64, 1024, 81
     torch_threads: dict[str, Any] = {}
     if peers:
         try:
-            import torch
             import vmas  # noqa: F401
         except ImportError as e:
             notes.append(f"vmas: not installed ({e}); skipped")
@@ -388,12 +383,6 @@ def format_table(result: dict[str, Any]) -> str:
 def bench_update(scenario: str = "3v3", repeats: int = 5, progress: Progress = print) -> list[dict[str, Any]]:
     """Seconds per FMASAC update on a paper-sized batch (64 episodes x 100 steps), fused GRU against a
     plain per-step GRUCell loop computing the same losses, back to back, one torch thread."""
-    import torch
-
-    from .algos import FMASAC, FMASACConfig
-    from .env import make_config
-    from .train.loop import env_spec
-
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     spec = env_spec(make_config(scenario))

@@ -3,13 +3,31 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
-from .env.config import SCENARIOS, make_config
+import torch
+
+from . import __version__
+from .algos import ALGOS, algo_entry
+from .bench import bench_update, format_table, format_update_table, run_bench, write_bench
+from .env.config import SCENARIOS, EnvConfig, make_config
 from .errors import SwarmtrackError
+from .eval import EVAL_SEED, record_episode, run_episodes
+from .eval.evaluate import evaluate_metrics
+from .eval.figures import plot_test_episodes
+from .experiments.profiles import PROFILES
+from .experiments.reproduce import STAGES, reproduce
+from .io import atomic_write_bytes, atomic_write_json, provenance
 from .layout import EVAL_FILE
+from .policies import make_policy
+from .train import Run, RunSpec, TrainConfig, load_trained_policy
+from .train.config import field_docs
+from .train.loop import OFF_POLICY_SETTINGS
 
 
 class UsageError(SwarmtrackError):
@@ -71,17 +89,11 @@ def _policy(args):
     if (args.run_dir is None) == (args.policy is None):
         raise UsageError("give either RUN_DIR or --policy NAME")
     if args.policy is not None:
-        from .policies import make_policy
-
         if args.stochastic:
             raise UsageError(f"--stochastic applies to trained policies; {args.policy!r} has one mode")
         scenario = args.scenario or "3v3"
         cfg = make_config(scenario, **overrides)
         return make_policy(args.policy, cfg, seed=seed), cfg, scenario, overrides, args.policy
-    import torch
-
-    from .train import RunSpec, load_trained_policy
-
     torch.set_num_threads(1)  # as in training and the grid's evaluations: the same numbers on any machine
     spec = RunSpec.load(args.run_dir)
     scenario = args.scenario or spec.scenario
@@ -92,10 +104,6 @@ def _policy(args):
 
 
 def cmd_evaluate(args) -> int:
-    from .eval import EVAL_SEED
-    from .eval.evaluate import evaluate_metrics
-    from .io import atomic_write_json, provenance
-
     if args.violins and Path(args.violins).suffix.lower() != ".png":
         raise UsageError(f"--violins must end in .png, got {args.violins!r}")
     policy, cfg, scenario, overrides, name = _policy(args)
@@ -103,8 +111,6 @@ def cmd_evaluate(args) -> int:
     default = Path(args.run_dir) / EVAL_FILE if args.run_dir else Path(EVAL_FILE)
     out = Path(args.out) if args.out else default
     if not args.out and args.run_dir and default.exists():  # keep a run's own evaluation unless told
-        import json
-
         try:
             old = json.loads(default.read_text())
         except (OSError, ValueError):
@@ -125,8 +131,6 @@ def cmd_evaluate(args) -> int:
           f"± {result['return_std']:.1f}")
     print(f"wrote {out}")
     if args.violins:
-        from .eval.figures import plot_test_episodes
-
         plot_test_episodes(metrics.traces(), cfg, args.violins, f"Figure 9: {name} on {scenario}, seed {seed}")
         print(f"wrote {args.violins}")
     return 0
@@ -134,7 +138,6 @@ def cmd_evaluate(args) -> int:
 
 def cmd_render(args) -> int:
     from .env.render import save_episode
-    from .eval import EVAL_SEED, record_episode
 
     out = Path(args.out)
     if out.suffix.lower() not in (".png", ".gif"):
@@ -156,8 +159,6 @@ def cmd_render(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from .train import Run, RunSpec
-
     if args.resume:
         if args.algo or args.overrides or args.init_from:
             raise UsageError("--resume continues a run as configured; give no --algo, --set or --init-from with it "
@@ -200,9 +201,6 @@ def cmd_train(args) -> int:
 
 
 def cmd_bound(args) -> int:
-    from .eval import EVAL_SEED, run_episodes
-    from .policies import make_policy
-
     args.scenario = args.scenario or "3v3"
     cfg = make_config(args.scenario, **parse_overrides(args.overrides))
     seed = EVAL_SEED if args.seed is None else args.seed
@@ -214,11 +212,6 @@ def cmd_bound(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    import json
-
-    from .bench import bench_update, format_table, format_update_table, run_bench, write_bench
-    from .io import atomic_write_bytes, provenance
-
     say = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     out = Path(args.out)
     previous = json.loads(out.read_text()) if out.exists() and args.only else {}
@@ -247,14 +240,6 @@ def cmd_bench(args) -> int:
 
 def cmd_config(args) -> int:
     """Every setting --set takes for one learner on one scenario: section, name, value, what it does."""
-    import dataclasses
-
-    from .algos import algo_entry
-    from .env.config import EnvConfig
-    from .train import RunSpec, TrainConfig
-    from .train.config import field_docs
-    from .train.loop import OFF_POLICY_SETTINGS
-
     spec = RunSpec.from_settings(args.algo, args.scenario, 0, parse_overrides(args.overrides))
     on_policy = not algo_entry(args.algo).learner.off_policy
     sections = (("env", spec.env_config, EnvConfig), ("algo", spec.algo_config, type(spec.algo_config)),
@@ -276,8 +261,6 @@ def cmd_config(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from .experiments.reproduce import reproduce
-
     out = args.out or str(Path("runs") / f"reproduce-{args.profile}")
     return reproduce(args.profile, out, backend=args.backend, workers=args.workers, address=args.address,
                      results=args.results, pretrained=args.pretrained, stage=args.stage, scenarios=args.scenarios,
@@ -286,9 +269,6 @@ def cmd_reproduce(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-    from .algos import ALGOS
-
     parser = _Parser(prog="swarmtrack", description="Cooperative multi-target tracking by UAV swarms.")
     parser.add_argument("--version", action="version", version=f"swarmtrack {__version__}")
     sub = parser.add_subparsers(dest="verb", required=True, parser_class=_Parser, metavar="VERB")
@@ -356,9 +336,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "results/bench.json is written only when named)")
     p.set_defaults(func=cmd_bench)
 
-    from .experiments.profiles import PROFILES
-    from .experiments.reproduce import STAGES
-
     p = sub.add_parser("reproduce", help="the paper's experiments: train a grid, then table5.csv, figures, REPORT.md")
     p.add_argument("--profile", required=True, choices=tuple(PROFILES),
                    help="; ".join(f"{k}: {v.about}" for k, v in PROFILES.items()))
@@ -388,8 +365,6 @@ FILE_OPTIONS = {"evaluate": ("out", "violins"), "render": ("out",), "bench": ("o
 def check_paths(args: argparse.Namespace) -> None:
     """Refuse an empty name (which would fall back to a default or mean the current folder) and a file
     option ending in a slash (which would write a file named like the folder)."""
-    import os
-
     for name, value in vars(args).items():
         if value == "":
             label = "RUN_DIR" if name == "run_dir" else "--" + name.replace("_", "-")
@@ -408,8 +383,6 @@ def main(argv: list[str] | None = None) -> int:
         check_paths(args)
         return args.func(args)
     except BrokenPipeError:  # the reader left (`swarmtrack config | head`): stop quietly
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
     except (SwarmtrackError, OSError) as exc:  # bad input or an unwritable path: one line, exit 2

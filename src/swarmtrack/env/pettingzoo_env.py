@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
 
 from ..errors import SwarmtrackError
 from .config import EnvConfig, make_config
@@ -195,6 +196,4 @@ def parallel_env(scenario: str | EnvConfig = "3v3", render_mode: str | None = No
 def aec_env(scenario: str | EnvConfig = "3v3", render_mode: str | None = None, **overrides: Any):
     """The same environment as a PettingZoo AEC env (agents act in turn; PettingZoo's standard
     conversion of the ParallelEnv)."""
-    from pettingzoo.utils.conversions import parallel_to_aec
-
     return parallel_to_aec(parallel_env(scenario, render_mode=render_mode, **overrides))

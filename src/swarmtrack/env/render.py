@@ -24,7 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import imageio.v3 as iio
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
@@ -32,6 +35,8 @@ from matplotlib.patches import Circle, Rectangle
 from matplotlib.path import Path as MplPath
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Affine2D
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+from PIL import Image
 
 from ..errors import SwarmtrackError
 from ..io import atomic_write_with
@@ -177,8 +182,6 @@ class FrameRenderer:
         self.cfg = cfg
         self.size = int(size)
         self.legend = legend
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-
         self.fig = Figure(figsize=(_FRAME_INCHES, _FRAME_INCHES), dpi=self.size / _FRAME_INCHES,
                           facecolor="white")
         self.canvas = FigureCanvasAgg(self.fig)
@@ -242,8 +245,6 @@ class FrameRenderer:
         """A bar of a round length, about a fifth of the view's width, in the lower right corner."""
         if self._scale_bar is not None:
             self._scale_bar.remove()
-        from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
-
         length = nice_length((bounds[1] - bounds[0]) / 5)
         label = f"{length / 1000:g} km" if length >= 1000 else f"{length:g} m"
         self._scale_bar = AnchoredSizeBar(self.ax.transData, length, label, "lower right", pad=0.4, sep=2,
@@ -342,8 +343,6 @@ def _shared_palette(frames: np.ndarray, colors: int = 256) -> tuple[np.ndarray, 
     One palette for the whole animation (taken from a few evenly spread frames) is several times
     faster to encode than a palette per frame, and avoids colour flicker.
     """
-    from PIL import Image
-
     picks = np.unique(np.linspace(0, len(frames) - 1, min(len(frames), 8)).astype(int))
     mosaic = Image.fromarray(np.ascontiguousarray(frames[picks].reshape(-1, *frames.shape[2:])))
     palette = mosaic.quantize(colors=colors, method=Image.Quantize.MEDIANCUT)
@@ -360,8 +359,6 @@ def write_gif(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajectory,
     a legend and a scale bar. ``fps`` is in episode steps per second; every ``frame_step``-th snapshot
     becomes a frame (the last always does), and the frames share one palette of ``colors``: the
     defaults keep a 100-step episode at 480 px to a few hundred KB."""
-    import imageio.v3 as iio
-
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not fps > 0:
         raise SwarmtrackError(f"fps must be a number > 0, got {fps!r}")
     if isinstance(frame_step, bool) or not isinstance(frame_step, int) or frame_step < 1:
@@ -387,8 +384,6 @@ def plot_episode(cfg: EnvConfig, history: Sequence[Mapping[str, Any]] | Trajecto
                  path: str | os.PathLike[str], title: str | None = None, view: View = "auto",
                  dpi: int = 120) -> Path:
     """A PNG like the paper's figures 4 and 8: x-y trajectories left, distances over time right."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
     traj = _as_trajectory(cfg, history)
     fig = _episode_figure(cfg, traj, title, view)
     FigureCanvasAgg(fig)
@@ -484,8 +479,6 @@ def _plot_trajectories(ax: Any, cfg: EnvConfig, traj: Trajectory, bounds: Bounds
         handles.append(line)
     tracked = tracked_targets(cfg, traj.uav_xy[-1], traj.target_xy[-1])
     tracker = target_trackers(cfg, traj)
-    from matplotlib.collections import LineCollection
-
     for j in range(cfg.n_targets):
         xy = traj.target_xy[:, j]
         # each step of a target's path in the colour of the UAV tracking it then (the nearest within

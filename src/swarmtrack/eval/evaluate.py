@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from ..env.config import EnvConfig
 from ..env.core import VectorTrackingEnv
@@ -39,8 +40,6 @@ def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int 
     recorder.start(env)
     steps = range(cfg.episode_limit)
     if progress:
-        from tqdm import tqdm
-
         steps = tqdm(steps, desc="evaluating", unit="step", leave=False)
     for _ in steps:
         actions = policy.act(obs, _world(env, policy))

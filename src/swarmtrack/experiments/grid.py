@@ -7,15 +7,21 @@ grid killed at any moment continues where it stood on the next ``reproduce``.
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from ..errors import SwarmtrackError
+from ..eval import EVAL_SEED
+from ..eval.evaluate import evaluate_metrics
+from ..io import atomic_write_bytes, atomic_write_json, provenance
 from ..layout import (
     CHECKPOINT_GLOB,
     CHECKPOINTS_DIR,
@@ -34,7 +40,7 @@ def run_dir(out: str | os.PathLike, entry: GridEntry) -> Path:
 
 
 def entry_spec(entry: GridEntry, profile: Profile):
-    from ..algos import algo_entry
+    from ..algos import algo_entry  # these load torch: see execute
     from ..train import RunSpec
     from ..train.loop import OFF_POLICY_SETTINGS
 
@@ -88,7 +94,6 @@ def execute(entry: GridEntry, profile: Profile, out: str, threads: int = 1) -> d
     import torch
 
     torch.set_num_threads(threads)
-    from ..eval import EVAL_SEED
     from ..train import Run
     from ..train.loop import RunBusyError
 
@@ -114,9 +119,7 @@ def prune(folder: Path) -> None:
     """A finished, evaluated run keeps its final checkpoint's state.pt and drops the rest: older
     checkpoints and replay buffers (250 MB each on 3v3) are needed only to resume, which a finished
     run never does."""
-    import shutil
-
-    from ..train.checkpoint import BUFFER_FILE, latest_checkpoint
+    from ..train.checkpoint import BUFFER_FILE, latest_checkpoint  # loads torch: see execute
 
     final = latest_checkpoint(folder)
     if final is None or not (folder / EVAL_FILE).exists():
@@ -130,9 +133,7 @@ def prune(folder: Path) -> None:
 def heldout_evaluation(folder: Path, seed: int, episodes: int = EVAL_EPISODES, checkpoint: Path | None = None):
     """(eval.json's record, the episode metrics) of a run's greedy policy at its latest checkpoint (or at
     ``checkpoint``); writes nothing."""
-    from ..eval.evaluate import evaluate_metrics
-    from ..io import provenance
-    from ..train import load_trained_policy
+    from ..train import load_trained_policy  # loads torch: see execute
 
     spec, policy = load_trained_policy(folder, deterministic=True, seed=0, checkpoint=checkpoint)
     result, metrics = evaluate_metrics(policy, spec.env_config, scenario=spec.scenario,
@@ -144,12 +145,6 @@ def heldout_evaluation(folder: Path, seed: int, episodes: int = EVAL_EPISODES, c
 
 def evaluate_run(folder: Path, seed: int, episodes: int = EVAL_EPISODES) -> dict[str, Any]:
     """The held-out evaluation of a finished run: eval.json and the distance traces, both atomic."""
-    import io
-
-    import numpy as np
-
-    from ..io import atomic_write_bytes, atomic_write_json
-
     result, metrics = heldout_evaluation(folder, seed, episodes)
     buf = io.BytesIO()
     np.savez_compressed(buf, **metrics.traces())

@@ -18,6 +18,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from ..errors import SwarmtrackError
 from ..io import git_commit, open_append
 from ..layout import EVAL_FILE
@@ -64,8 +66,6 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
     total = profile.total_steps * len(todo)
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=total, unit="step", unit_scale=True, desc=f"grid {profile.name}", dynamic_ncols=True,
                    file=sys.stderr)
     finished: list[str] = []

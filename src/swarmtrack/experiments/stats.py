@@ -9,6 +9,7 @@ middle half, robust to one outlying seed (computed as rliable does). Fewer than 
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import trim_mean
 
 BOOTSTRAP_RESAMPLES = 10_000
 BOOTSTRAP_SEED = 0  # the resampling is seeded too: the same runs give the same interval
@@ -35,7 +36,5 @@ def bootstrap_ci(values, confidence: float = 0.95, resamples: int = BOOTSTRAP_RE
 def iqm(values) -> float:
     """The interquartile mean as rliable computes it (``scipy.stats.trim_mean(x, 0.25)``): the mean after
     dropping floor(n/4) values at each end, so 4 or 5 seeds give the mean of the middle 2 or 3."""
-    from scipy.stats import trim_mean
-
     x = np.asarray(values, dtype=float).ravel()
     return float(trim_mean(x, 0.25)) if x.size else float("nan")

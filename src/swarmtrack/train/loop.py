@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
+from tqdm import tqdm
 
 from ..algos import algo_entry
 from ..algos.base import EnvSpec, Learner
@@ -516,8 +517,6 @@ class Run:
         T = self.spec.env_config.episode_limit
         bar = None
         if progress:
-            from tqdm import tqdm
-
             # one bar tick per rollout; the bar ends where the loop does (the first whole rollout at or past
             # total_steps); tqdm's rate is the one speed shown (wall time, evaluations included)
             bar = tqdm(total=self.final_steps, initial=self.env_steps, unit="step", unit_scale=True,

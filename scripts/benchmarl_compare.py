@@ -6,13 +6,13 @@
 
 ``train`` runs ``examples/benchmarl_task.py`` (the batched route, BenchMARL's own default settings and
 MLP networks, one torch thread) for each learner and seed that has no result yet, and writes
-``runs/benchmarl/<algo>_3v3_seed<k>/held_out.json``: the trained policy's most likely action on the
+``runs/benchmarl/<algo>_3v3_<frames>_seed<k>/held_out.json``: the trained policy's most likely action on the
 100 held-out 3v3 episodes (seed 12345), the frames, the wall time, and the versions, commit and machine.
 ``table`` writes ``results/benchmarl_compare.md`` from those files, beside swarmtrack's learners at
-the same budget (``results/learning_ablation.csv``: today's defaults, and MAPPO with the team reward
-and fixed slots, the setting closest to what BenchMARL gets; ``results/table5.csv``: the paper's
-settings) and the reference policies (``results/heuristics.csv``), all on the same episodes.
-Nothing in the table is typed by hand.
+the same budget, 300,000 or 1,005,000 steps (``results/learning_ablation.csv``: today's defaults, and
+MAPPO with the team reward and fixed slots, the setting closest to what BenchMARL gets;
+``results/table5.csv``: the paper's settings) and the reference policies (``results/heuristics.csv``),
+all on the same episodes. Nothing in the table is typed by hand.
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def train(algos: list[str], seeds: list[int], frames: int, extra: list[str]) -> 
     task = example()
     for seed in seeds:  # seed-major, so a stopped sweep still fills every row
         for algo in algos:
-            out = RUNS / f"{algo}_3v3_seed{seed}"
+            out = RUNS / f"{algo}_3v3_{frames}_seed{seed}"
             if (out / "held_out.json").exists():
                 continue
             start = time.perf_counter()
@@ -89,22 +89,21 @@ def table() -> Path:
              "seeds, then each seed.", "",
              "| policy | seeds | success | targets tracked (of 3) | return | notes |",
              "|---|---|---|---|---|---|"]
-    records = [json.loads(p.read_text()) for p in sorted(RUNS.glob("*_3v3_seed*/held_out.json"))]
-    for algo in sorted({r["algo"] for r in records}):
-        mine = sorted((r for r in records if r["algo"] == algo), key=lambda r: r["seed"])
-        frames = {r["frames"] for r in mine}
-        lines.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP)", [r["seed"] for r in mine],
-                         [r["success_rate"] for r in mine], [r["tracked_targets"] for r in mine],
-                         [r["mean_return"] for r in mine],
-                         f"team reward, the observation as given (world frame); "
-                         f"{', '.join(f'{f:,}' for f in sorted(frames))} frames, "
-                         f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
+    records = [json.loads(p.read_text()) for p in sorted(RUNS.glob("*/held_out.json"))]
     ablation = read_csv(RESULTS / "learning_ablation.csv")
-    for label, variant in OURS:
-        mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == "1005000"]
-        lines.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
-                         [float(r["tracked_targets"]) for r in mine], [float(r["return"]) for r in mine],
-                         "1,005,000 steps (results/learning_ablation.csv)"))
+    for budget, milestone in ((300_000, "300000"), (FRAMES, "1005000")):  # learning_ablation's milestones
+        for algo in sorted({r["algo"] for r in records if r["frames"] == budget}):
+            mine = sorted((r for r in records if r["algo"] == algo and r["frames"] == budget), key=lambda r: r["seed"])
+            lines.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP)", [r["seed"] for r in mine],
+                             [r["success_rate"] for r in mine], [r["tracked_targets"] for r in mine],
+                             [r["mean_return"] for r in mine],
+                             f"{budget:,} frames; team reward, the observation as given (world frame); "
+                             f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
+        for label, variant in OURS:
+            mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == milestone]
+            lines.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
+                             [float(r["tracked_targets"]) for r in mine], [float(r["return"]) for r in mine],
+                             f"{budget:,} steps (results/learning_ablation.csv)"))
     grid = {r["algo"]: r for r in read_csv(RESULTS / "table5.csv") if r["scenario"] == "3v3"}
     for label, algo in PAPER:
         r = grid[algo]
@@ -134,7 +133,7 @@ def main() -> None:
     p = sub.add_parser("train")
     p.add_argument("--algos", nargs="+", default=["mappo", "qmix"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--frames", type=int, default=FRAMES)
+    p.add_argument("--frames", type=int, default=FRAMES, help="1,005,000 (the paper's budget) or 300,000")
     p.add_argument("extra", nargs="*", help="after --: more options for examples/benchmarl_task.py")
     sub.add_parser("table")
     args = parser.parse_args()

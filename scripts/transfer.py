@@ -17,7 +17,8 @@ zero-shot policies.
 
 ``sizes`` puts, on each of the paper's three sizes, the exported 3v3 policy (``pretrained/fmasac_3v3_defaults``,
 zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_seed<k>``), the size-specific
-runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults, at their latest checkpoint, however far they got),
+runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b10_seed<k>``, the same with 10
+episodes per minibatch; ``mappo_<size>_seed<k>``; each at its latest checkpoint, however far it got),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
 policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
 its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
@@ -179,6 +180,12 @@ ZERO_SHOT = "FMASAC trained on 3v3 (seed 3), zero-shot"
 FINE_TUNED = f"FMASAC trained on 3v3 (seed 3), then {FINETUNE_STEPS // 1000}k steps on the size"
 SIZE_SPECIFIC = "FMASAC trained on the size (defaults)"
 SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
+# 10 episodes of 10v10 are about the 96 UAV-episodes of a 3v3 minibatch of 32, at a third of the update's cost
+SIZE_SPECIFIC_B10 = "FMASAC trained on the size (defaults, batch_size=10)"
+MAPPO_SIZE_SPECIFIC = "MAPPO trained on the size (defaults)"
+# label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
+SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
+             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*"}
 
 
 def size_policies() -> list[tuple[str, Path, str]]:
@@ -186,7 +193,8 @@ def size_policies() -> list[tuple[str, Path, str]]:
     found = [(ZERO_SHOT, PRETRAINED / "fmasac_3v3_defaults", size) for size in SIZES]
     for size in SIZES:
         found += [(FINE_TUNED, p, size) for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_seed*"))]
-        found += [(SIZE_SPECIFIC, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(f"fmasac_{size}_seed*"))]
+        for label, pattern in SIZE_RUNS.items():
+            found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":
             found.append((SIZE_SPECIFIC_PAPER, PRETRAINED / f"fmasac_{size}", size))
     return [(label, folder, size) for label, folder, size in found if (folder / "config.yaml").exists()]
@@ -228,7 +236,9 @@ def sizes() -> int:
 
 def write_sizes(record: dict[str, dict]) -> None:
     """results/transfer_sizes.md and .png from the record: one column per size, one row per kind of policy."""
-    labels = [ZERO_SHOT, FINE_TUNED, SIZE_SPECIFIC, SIZE_SPECIFIC_PAPER, *REFERENCES]
+    from swarmtrack.io import atomic_write_bytes
+
+    labels = [ZERO_SHOT, FINE_TUNED, *SIZE_RUNS, SIZE_SPECIFIC_PAPER, *REFERENCES]
     rows = {label: {size: [r for r in record.values() if r["label"] == label and r["scenario"] == size]
                     for size in SIZES} for label in labels}
     rows = {label: by_size for label, by_size in rows.items() if any(by_size.values())}
@@ -247,7 +257,8 @@ def write_sizes(record: dict[str, dict]) -> None:
              "(`pretrained/fmasac_3v3_defaults`, today's defaults, 1,005,600 steps); the fine-tuned ones start from "
              f"it and train {FINETUNE_STEPS:,} steps on the size without the SER bonus (`swarmtrack train "
              "--init-from`); the size-specific ones train from scratch on the size, at their latest checkpoint "
-             "(steps below, each run's own: a run short of its budget had not finished it). "
+             "(steps below, each run's own: a run short of its budget had not finished it); `batch_size=10` trains on "
+             "10 episodes per minibatch instead of 32. "
              "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SIZES} if "oracle" in rows else {}
     for title, key, digits in (("Success rate", "success", 3), ("Distinct targets tracked (of m)", "targets", 2),
@@ -265,10 +276,10 @@ def write_sizes(record: dict[str, dict]) -> None:
             if shown := steps(by_size[size]):
                 lines.append(f"- {label}, {size}: {shown}")
     lines.append("")
-    (RESULTS / "transfer_sizes.md").write_text("\n".join(lines))
+    atomic_write_bytes(RESULTS / "transfer_sizes.md", "\n".join(lines).encode())
     print(f"wrote {RESULTS / 'transfer_sizes.md'}")
     write_figure({label: {s: v for s, v in by_size.items() if v} for label, by_size in rows.items()},
-                 RESULTS / "transfer_sizes.png", "Zero-shot, fine-tuned and size-specific FMASAC")
+                 RESULTS / "transfer_sizes.png", "Zero-shot, fine-tuned and size-specific policies")
 
 
 def cell(results: list[dict] | None, key: str, digits: int) -> str:

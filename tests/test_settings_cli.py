@@ -6,12 +6,14 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import yaml
 
-from swarmtrack.algos import FMASACConfig
+from swarmtrack.algos import FMASACConfig, MAPPOConfig
 from swarmtrack.cli import UsageError, main, parse_overrides, read_value
-from swarmtrack.train import RunSpec
+from swarmtrack.env import EnvConfig
+from swarmtrack.train import RunSpec, TrainConfig
 from swarmtrack.train.config import field_docs
 
 
@@ -108,3 +110,28 @@ def test_build_checks_every_field_by_its_declared_type():
                         ({"on": 2}, "on must be true or false")):
         with pytest.raises(ValueError, match=why):
             build(Settings, values)
+
+
+@pytest.mark.parametrize(("make", "why"), [
+    (lambda: EnvConfig(n_uavs="3"), "n_uavs must be an integer"),
+    (lambda: EnvConfig(obs_range=float("nan")), "obs_range must be a finite"),
+    (lambda: TrainConfig(batch_size=2.5), "train.batch_size must be an integer"),
+    (lambda: FMASACConfig(actor_lr="fast"), "actor_lr must be a number"),
+    (lambda: FMASACConfig(learn_alpha=2), "learn_alpha must be true or false"),
+    (lambda: FMASACConfig(target_entropy_fraction=float("inf")), "target_entropy_fraction must be a finite"),
+    (lambda: FMASACConfig(encoder=3), "encoder must be a word"),
+    (lambda: MAPPOConfig(ppo_epochs=None), "ppo_epochs cannot be none"),
+])
+def test_every_config_checks_its_field_types_when_built_directly(make, why):
+    """The Python API takes the path `--set` takes: a wrong type is a ValueError naming the field (not
+    a TypeError from a range check comparing a string with a number)."""
+    with pytest.raises(ValueError, match=why):
+        make()
+
+
+def test_every_config_stores_values_in_its_fields_types():
+    env, train, algo = EnvConfig(n_uavs=np.int64(4), map_size=3000), TrainConfig(batch_size=16.0), FMASACConfig(
+        actor_lr=1, learn_alpha=np.bool_(False))
+    assert (env.n_uavs, type(env.n_uavs), env.map_size, type(env.map_size)) == (4, int, 3000.0, float)
+    assert (train.batch_size, type(train.batch_size)) == (16, int)
+    assert (algo.actor_lr, type(algo.actor_lr), algo.learn_alpha) == (1.0, float, False)

@@ -26,6 +26,7 @@ from ..errors import SwarmtrackError
 from ..nn import ActorSet, EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
 from ..nn.features import FRAMES
 from ..nn.sets import StateLayout
+from ..settings import check_fields
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,7 @@ class LearnerConfig:
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
 
     def __post_init__(self) -> None:
+        check_fields(self)  # every field of the learner's config, by its declared type; then the ranges
         check_config(self, {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0,
                             "critic_lr": self.critic_lr > 0, "hidden_dim": self.hidden_dim >= 1,
                             "grad_clip": self.grad_clip > 0,

@@ -12,9 +12,8 @@ import math
 from dataclasses import dataclass, fields
 from typing import Any
 
-import numpy as np
-
 from ..errors import SwarmtrackError
+from ..settings import check_fields
 
 TARGET_MOTIONS = ("straight", "random_turn", "evasive")
 
@@ -73,8 +72,7 @@ class EnvConfig:
     the observation) is lost with this probability at every step, independently. 0: none (default)."""
 
     def __post_init__(self) -> None:
-        for f in fields(self):  # numpy scalars and integral floats (from YAML or argparse) become plain types
-            object.__setattr__(self, f.name, _coerce(f.name, getattr(self, f.name)))
+        check_fields(self)  # each value in its field's type (numpy scalars, 3.0 from YAML for an int), or an error
         validate(self)
 
     @property
@@ -90,41 +88,12 @@ class EnvConfig:
         return dataclasses.asdict(self)
 
 
-_INT_FIELDS = {f.name for f in fields(EnvConfig) if f.type in ("int", int)}
-_FLOAT_FIELDS = {f.name for f in fields(EnvConfig) if f.type in ("float", float)}
 PARAMETERS = tuple(f.name for f in fields(EnvConfig))
 
 
-MAX_MAGNITUDE = 1e12  # the largest size any real-valued parameter may have
-
-
-def _coerce(name: str, value: Any) -> Any:
-    """Accept ints for float parameters, and integral floats (e.g. 3.0 from YAML) for int ones."""
-    if isinstance(value, (bool, np.bool_)):
-        return value  # validate() rejects it with a clear message
-    if isinstance(value, np.generic):
-        value = value.item()
-    if name in _FLOAT_FIELDS and isinstance(value, int):
-        return float(value)
-    if name in _INT_FIELDS and isinstance(value, float) and value.is_integer():
-        return int(value)
-    return value
-
-
 def validate(cfg: EnvConfig) -> None:
-    """Raise ValueError naming the first parameter whose value is impossible."""
-    for name in _INT_FIELDS:
-        value = getattr(cfg, name)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise SwarmtrackError(f"{name} must be an integer, got {value!r}")
-    for name in _FLOAT_FIELDS:
-        value = getattr(cfg, name)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SwarmtrackError(f"{name} must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise SwarmtrackError(f"{name} must be finite, got {value!r}")
-        if abs(value) > MAX_MAGNITUDE:  # squares and products of such values overflow float32 observations
-            raise SwarmtrackError(f"{name} must be at most {MAX_MAGNITUDE:g} in size, got {value!r}")
+    """Raise ValueError naming the first parameter whose value is impossible (the types are checked
+    first, by ``check_fields``)."""
     positive = ("map_size", "obs_range", "comm_range", "safe_distance", "uav_speed", "target_speed",
                 "max_turn_rate", "dt", "boundary_scale")
     for name in positive:

@@ -10,16 +10,14 @@ import ast
 import dataclasses
 import difflib
 import inspect
-import math
 import textwrap
-import types
 import typing
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from ..env.config import MAX_MAGNITUDE
 from ..env.config import PARAMETERS as ENV_PARAMETERS
 from ..errors import SwarmtrackError
+from ..settings import check_fields, typed_value
 
 
 @dataclass(frozen=True)
@@ -55,11 +53,12 @@ class TrainConfig:
     """torch threads for this process (one per worker: measured faster than sharing two cores)."""
 
     def __post_init__(self) -> None:
+        check_fields(self, "train.")
         positive = ("total_steps", "num_envs", "batch_size", "buffer_size", "eval_interval", "eval_episodes",
                     "checkpoint_interval", "keep_checkpoints", "threads")
         for name in positive:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if value < 1:
                 raise SwarmtrackError(f"train.{name} must be a positive integer, got {value!r}")
         if not self.updates_per_episode > 0:
             raise SwarmtrackError(f"train.updates_per_episode must be > 0, got {self.updates_per_episode!r}")
@@ -107,39 +106,6 @@ def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
             section = owners[0]
         getattr(out, section)[name] = value
     return out
-
-
-def typed_value(name: str, value: Any, kind: Any) -> Any:
-    """``value`` as a field of type ``kind`` holds it (ints for ints, numbers for floats, 1/0 for a
-    switch, None where the type allows it), or SwarmtrackError naming the field."""
-    options = typing.get_args(kind) if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Union \
-        else (kind,)
-    if value is None:
-        if type(None) in options:
-            return None
-        raise SwarmtrackError(f"{name} cannot be none")
-    kinds = [k for k in options if k is not type(None)]
-    if bool in kinds:
-        if type(value) is int and value in (0, 1):  # --set flag=1 / flag=0
-            return bool(value)
-        if isinstance(value, bool):
-            return value
-        raise SwarmtrackError(f"{name} must be true or false, got {value!r}")
-    if int in kinds:
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise SwarmtrackError(f"{name} must be an integer, got {value!r}")
-        return value
-    if float in kinds:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise SwarmtrackError(f"{name} must be a number, got {value!r}")
-        if not math.isfinite(value) or abs(value) > MAX_MAGNITUDE:
-            raise SwarmtrackError(f"{name} must be a finite number of reasonable size, got {value!r}")
-        return float(value)
-    if str in kinds and not isinstance(value, str):
-        raise SwarmtrackError(f"{name} must be a word, got {value!r}")
-    return value
 
 
 def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:

@@ -18,7 +18,8 @@ zero-shot policies.
 ``sizes`` puts, on each of the paper's three sizes, the exported 3v3 policy (``pretrained/fmasac_3v3_defaults``,
 zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_seed<k>``), the size-specific
 runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b10_seed<k>``, the same with 10
-episodes per minibatch; ``mappo_<size>_seed<k>``; each at its latest checkpoint, however far it got),
+episodes per minibatch; ``mappo_<size>_seed<k>``; ``mappo_<size>_nocollision_seed<k>``, trained with
+``safe_distance=1``; each at its latest checkpoint, however far it got; every one evaluated on the standard size),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
 policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
 its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
@@ -183,9 +184,11 @@ SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
 # 10 episodes of 10v10 are about the 96 UAV-episodes of a 3v3 minibatch of 32, at a third of the update's cost
 SIZE_SPECIFIC_B10 = "FMASAC trained on the size (defaults, batch_size=10)"
 MAPPO_SIZE_SPECIFIC = "MAPPO trained on the size (defaults)"
+# trained with the pair penalty confined to 1 m (safe_distance=1), evaluated on the standard size like every row
+MAPPO_NO_COLLISION = "MAPPO trained on the size without the collision penalty"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
-             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*"}
+             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
 
 
 def size_policies() -> list[tuple[str, Path, str]]:
@@ -258,7 +261,9 @@ def write_sizes(record: dict[str, dict]) -> None:
              f"it and train {FINETUNE_STEPS:,} steps on the size without the SER bonus (`swarmtrack train "
              "--init-from`); the size-specific ones train from scratch on the size, at their latest checkpoint "
              "(steps below, each run's own: a run short of its budget had not finished it); `batch_size=10` trains on "
-             "10 episodes per minibatch instead of 32. "
+             "10 episodes per minibatch instead of 32; \"without the collision penalty\" trains with `safe_distance=1` "
+             "(the pair penalty only within 1 m; SER's reference distance moves with it) and is evaluated, like every "
+             "row, on the standard size. "
              "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SIZES} if "oracle" in rows else {}
     for title, key, digits in (("Success rate", "success", 3), ("Distinct targets tracked (of m)", "targets", 2),

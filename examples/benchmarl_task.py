@@ -21,7 +21,9 @@ batch (``collection/agents/info/*``) beside its return.
 
 After training, ``held_out`` scores the trained policy (its most likely action) on swarmtrack's
 held-out episodes, with the same metrics as ``swarmtrack evaluate``: the numbers can be put beside
-swarmtrack's learners and reference policies (scripts/benchmarl_compare.py does that).
+swarmtrack's learners and reference policies (scripts/benchmarl_compare.py does that). BenchMARL's own
+evaluation during training builds its env with the training seed, so its episodes are drawn from the
+training stream; only ``held_out``'s come from the evaluation seed domain, which training never uses.
 """
 
 from __future__ import annotations

@@ -2,13 +2,16 @@
 
     python scripts/tracking_behaviour.py train     # the ladder's 1v1 runs (resumable, niced)
     python scripts/tracking_behaviour.py table     # results/tracking_behaviour.md
+    python scripts/tracking_behaviour.py sizes     # results/tracking_behaviour_sizes.md (5v5 and 10v10)
 
 Every number comes from the same held-out episodes (evaluation seed 12345, 100 episodes) as the
 learning ablation, with learned policies acting on their most likely action. Per UAV-step, "tracking"
 means some target within the 200 m sensing range and "near a teammate" another UAV within the 400 m
 safe distance. The 3v3 rows read the final checkpoints of the learning ablation's runs
 (``scripts/learning_ablation.py``), the 1v1 rows those of this script's ladder runs. Nothing is typed
-by hand.
+by hand. ``sizes`` does the same on 5v5 and 10v10 for the policies of ``scripts/transfer.py sizes``
+(the 3v3 policy zero-shot, fine-tuned and size-specific runs, each at its latest checkpoint), all on the
+standard preset, whatever environment settings a run trained with.
 """
 
 from __future__ import annotations
@@ -63,17 +66,18 @@ def final_checkpoints(folders: list[Path], steps: int) -> list[tuple[Path, Path]
     return [(f, c) for f, c in found if c is not None]
 
 
-def learned_row(label: str, runs: list[tuple[Path, Path]]) -> tuple[str, str, dict[str, float]] | None:
-    """Mean over seeds of each statistic, for the runs' final checkpoints."""
-    from swarmtrack.train import load_trained_policy
+def learned_row(label: str, runs: list[tuple[Path, Path]], cfg=None) -> tuple[str, str, dict[str, float]] | None:
+    """Mean over seeds of each statistic, for the runs' final checkpoints, on their own environment (or
+    on ``cfg``)."""
+    from swarmtrack.train import RunSpec, load_trained_policy
 
     stats = []
     for folder, ckpt in runs:
-        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
-        stats.append(measure(policy, spec.env_config))
+        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)
+        stats.append(measure(policy, cfg or spec.env_config))
     if not stats:
         return None
-    seeds = " ".join(f.name.rsplit("seed", 1)[1] for f, _ in runs)
+    seeds = " ".join(str(RunSpec.load(f).seed) for f, _ in runs)
     return label, seeds, {k: float(np.mean([s[k] for s in stats])) for k in stats[0]}
 
 
@@ -118,6 +122,35 @@ def table() -> None:
     print("\n".join(lines))
 
 
+def sizes() -> None:
+    import transfer
+
+    from swarmtrack.env import make_config
+    from swarmtrack.io import atomic_write_bytes
+    from swarmtrack.policies import make_policy
+    from swarmtrack.train.checkpoint import latest_checkpoint
+
+    lines = ["# Finding, holding and sharing targets on 5v5 and 10v10", "",
+             "Made by `python scripts/tracking_behaviour.py sizes`, with the columns of `tracking_behaviour.md`, "
+             "on the standard presets' held-out episodes (seed 12345, 100 episodes). Learned rows are the mean over "
+             "their seeds' latest checkpoints (the policies and steps of `transfer_sizes.md`).", ""]
+    found = transfer.size_policies()
+    for size in ("5v5", "10v10"):
+        cfg = make_config(size)
+        rows = [(name, "", measure(make_policy(name, cfg, seed=0), cfg)) for name in REFERENCES]
+        for label in dict.fromkeys(lab for lab, _, sz in found if sz == size):
+            if label == transfer.SIZE_SPECIFIC_PAPER:
+                continue  # nothing tracked: every column empty
+            runs = [(f, latest_checkpoint(f)) for lab, f, sz in found if lab == label and sz == size]
+            row = learned_row(label, [(f, c) for f, c in runs if c is not None], cfg)
+            if row is not None:
+                rows.append(row)
+        lines += markdown(size, rows)
+    out = ROOT.parent / "results" / "tracking_behaviour_sizes.md"
+    atomic_write_bytes(out, "\n".join(lines).encode())
+    print("\n".join(lines))
+
+
 def train() -> None:
     exe = str(Path(sys.executable).with_name("swarmtrack"))
     LADDER.mkdir(parents=True, exist_ok=True)
@@ -136,9 +169,9 @@ def train() -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["train", "table"])
+    ap.add_argument("stage", choices=["train", "table", "sizes"])
     args = ap.parse_args()
-    train() if args.stage == "train" else table()
+    {"train": train, "table": table, "sizes": sizes}[args.stage]()
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
@@ -129,6 +129,8 @@ def test_vectorised_and_scalar_returns() -> None:
     lam=st.one_of(st.just(0.0), st.floats(-5.0, 5.0, allow_nan=False)),
     radius=st.floats(1e-3, 1e3),
 )
+@example(lam=5e-324, radius=0.5)  # subnormal: the saturation radius 800 / lam is beyond the float range
+@example(lam=-5e-324, radius=0.5)
 def test_inverse_round_trip(lam: float, radius: float) -> None:
     entropy = spatial_entropy(lam, radius)
     if lam > 0 and entropy >= entropy_supremum(lam):
@@ -174,3 +176,10 @@ def test_bad_lambda_raises(lam: object) -> None:
 def test_bad_entropy_raises(entropy: float) -> None:
     with pytest.raises(ValueError, match="entropy"):
         entropy_distance(0.5, entropy)
+
+
+def test_a_radius_beyond_the_float_range_is_refused_in_one_line() -> None:
+    # the last is below its supremum (1493 nats) but past the float range
+    for lam, entropy in ((0.0, 5000.0), (-1e-300, 3000.0), (5e-324, 1450.0)):
+        with pytest.raises(ValueError, match="beyond the float range"):
+            entropy_distance(lam, entropy)

@@ -74,7 +74,7 @@ def test_the_package_imports_have_no_cycle():
 
 
 # The only imports kept inside functions, each keeping a dependency out of code that does not need it
-# (README, "Layout"): module -> the modules it may import lazily.
+# (docs/index.md, "Imports"): module -> the modules it may import lazily.
 LAZY_IMPORTS = {
     "swarmtrack.cli": {".env.render"},  # matplotlib, only to draw
     "swarmtrack.eval.figures": {"matplotlib.figure"},

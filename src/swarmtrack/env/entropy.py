@@ -27,6 +27,7 @@ Taylor series; elsewhere closed forms rearranged so that nothing cancels or over
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import numpy.typing as npt
@@ -43,6 +44,7 @@ _LN_PI = math.log(math.pi)
 _SERIES_MAX = 1.0  # |x| at or below which the Taylor series is used
 _SERIES_TERMS = 24  # 1/24! ~ 1.6e-24: enough for |x| <= 1
 _X_CLIP = 800.0  # exp(-800) == 0.0 in float64: the e^-x terms vanish exactly beyond this
+_U_MAX = math.log(sys.float_info.max)  # the largest ln R of a float radius
 
 
 def _check_finite(name: str, value: np.ndarray) -> None:
@@ -150,6 +152,7 @@ def _entropy_distance_scalar(lam: float, entropy: float) -> float:
     # Work in u = ln R. The uniform disc maximises entropy on a disc, so SE(lam, R) <= ln(pi R^2):
     # u0 = (entropy - ln pi) / 2 gives SE <= entropy and is a lower bracket (exact for lam == 0).
     u0 = 0.5 * (entropy - _LN_PI)
+    beyond_range = SwarmtrackError(f"entropy {entropy!r} nats needs a radius beyond the float range")
     if lam == 0.0:
         u_root = u0
     else:
@@ -157,22 +160,27 @@ def _entropy_distance_scalar(lam: float, entropy: float) -> float:
         def f(u: float) -> float:
             return float(_spatial_entropy_array(np.asarray(lam), np.asarray(math.exp(u)))) - entropy
 
+        if u0 > _U_MAX:
+            raise beyond_range
         f_lo = f(u0)
         if f_lo >= 0.0:
             u_root = u0
         else:
             if lam > 0:
-                # e^-x terms vanish for x >= 800, where the computed SE equals the supremum exactly.
-                u_hi = max(math.log(_X_CLIP) - math.log(lam), u0 + 1.0)
+                # e^-x terms vanish for x >= 800, where the computed SE equals the supremum exactly; a
+                # subnormal lam would put that radius beyond the float range, so the bracket stops there.
+                u_hi = min(max(math.log(_X_CLIP) - math.log(lam), u0 + 1.0), _U_MAX)
             else:
-                u_hi = u0 + 1.0
-                while f(u_hi) <= 0.0:  # SE grows like ln R, so this ends quickly
-                    u_hi = u0 + 2.0 * (u_hi - u0)
+                u_hi = min(u0 + 1.0, _U_MAX)
+                while f(u_hi) <= 0.0 and u_hi < _U_MAX:  # SE grows like ln R, so this ends quickly
+                    u_hi = min(u0 + 2.0 * (u_hi - u0), _U_MAX)
+            if f(u_hi) < 0.0:
+                raise beyond_range
             u_root = brentq(f, u0, u_hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
     try:
         return math.exp(u_root)
     except OverflowError:
-        raise SwarmtrackError(f"entropy {entropy!r} nats needs a radius beyond the float range") from None
+        raise beyond_range from None
 
 
 def entropy_distance(lam: ArrayLike, entropy: ArrayLike) -> float | np.ndarray:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-import importlib.util
+import importlib
 import json
 import sys
 import time
@@ -41,11 +41,9 @@ REFERENCES = ("random", "greedy", "tracker", "oracle")
 
 
 def example():
-    spec = importlib.util.spec_from_file_location("benchmarl_task", ROOT / "examples" / "benchmarl_task.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["benchmarl_task"] = module  # BenchMARL pickles the task class by its module's name
-    spec.loader.exec_module(module)
-    return module
+    """examples/benchmarl_task.py, imported by its own name (BenchMARL pickles the task class by it)."""
+    sys.path.insert(0, str(ROOT / "examples"))  # the examples are scripts, not a package
+    return importlib.import_module("benchmarl_task")
 
 
 def train(algos: list[str], seeds: list[int], frames: int, extra: list[str]) -> None:
@@ -74,56 +72,82 @@ def read_csv(path: Path) -> list[dict[str, str]]:
 
 
 def row(label: str, seeds: list[int], success: list[float], targets: list[float], returns: list[float],
-        note: str) -> str:
-    each = f" ({' '.join(f'{s:.3f}' for s in success)})" if len(success) > 1 else ""
-    return (f"| {label} | {' '.join(map(str, seeds))} | {np.mean(success):.3f}{each} | {np.mean(targets):.2f} "
-            f"| {np.mean(returns):.1f} | {note} |")
+        note: str) -> dict:
+    return {"label": label, "seeds": seeds, "success": success, "targets": targets, "returns": returns,
+            "note": note}
+
+
+def markdown(r: dict, notes: bool = True) -> str:
+    each = f" ({' '.join(f'{s:.3f}' for s in r['success'])})" if len(r["success"]) > 1 else ""
+    cells = [r["label"], " ".join(map(str, r["seeds"])), f"{np.mean(r['success']):.3f}{each}",
+             f"{np.mean(r['targets']):.2f}", f"{np.mean(r['returns']):.1f}"] + ([r["note"]] if notes else [])
+    return "| " + " | ".join(cells) + " |"
+
+
+def rows_at(budget: int, records: list[dict], ablation: list[dict[str, str]]) -> list[dict]:
+    """BenchMARL's learners and swarmtrack's at one budget (learning_ablation's milestones)."""
+    out = []
+    for algo in sorted({r["algo"] for r in records if r["frames"] == budget}):
+        mine = sorted((r for r in records if r["algo"] == algo and r["frames"] == budget), key=lambda r: r["seed"])
+        out.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP)", [r["seed"] for r in mine],
+                       [r["success_rate"] for r in mine], [r["tracked_targets"] for r in mine],
+                       [r["mean_return"] for r in mine],
+                       f"{budget:,} frames; team reward, the observation as given (world frame); "
+                       f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
+    for label, variant in OURS:
+        mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == str(budget)]
+        out.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
+                       [float(r["tracked_targets"]) for r in mine], [float(r["return"]) for r in mine],
+                       f"{budget:,} steps (results/learning_ablation.csv)"))
+    return out
 
 
 def table() -> Path:
-    from swarmtrack.io import atomic_write_bytes
+    from swarmtrack.io import atomic_write_bytes, replace_marked_block
 
+    header = ["| policy | seeds | success | targets tracked (of 3) | return | notes |", "|---|---|---|---|---|---|"]
     lines = ["# BenchMARL's learners beside swarmtrack's, 3v3", "",
              "Made by `python scripts/benchmarl_compare.py table`. Every row is scored on the same 100 held-out "
              "3v3 episodes (seed 12345) with the policy's most likely action; a learned row is the mean over "
-             "seeds, then each seed.", "",
-             "| policy | seeds | success | targets tracked (of 3) | return | notes |",
-             "|---|---|---|---|---|---|"]
+             "seeds, then each seed.", "", *header]
     records = [json.loads(p.read_text()) for p in sorted(RUNS.glob("*/held_out.json"))]
     ablation = read_csv(RESULTS / "learning_ablation.csv")
-    for budget, milestone in ((300_000, "300000"), (FRAMES, "1005000")):  # learning_ablation's milestones
-        for algo in sorted({r["algo"] for r in records if r["frames"] == budget}):
-            mine = sorted((r for r in records if r["algo"] == algo and r["frames"] == budget), key=lambda r: r["seed"])
-            lines.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP)", [r["seed"] for r in mine],
-                             [r["success_rate"] for r in mine], [r["tracked_targets"] for r in mine],
-                             [r["mean_return"] for r in mine],
-                             f"{budget:,} frames; team reward, the observation as given (world frame); "
-                             f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
-        for label, variant in OURS:
-            mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == milestone]
-            lines.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
-                             [float(r["tracked_targets"]) for r in mine], [float(r["return"]) for r in mine],
-                             f"{budget:,} steps (results/learning_ablation.csv)"))
+    learned = {budget: rows_at(budget, records, ablation) for budget in (300_000, FRAMES)}
+    lines += [markdown(r) for rs in learned.values() for r in rs]
     grid = {r["algo"]: r for r in read_csv(RESULTS / "table5.csv") if r["scenario"] == "3v3"}
     for label, algo in PAPER:
         r = grid[algo]
-        lines.append(f"| {label} | {r['seed_list']} | {float(r['success_rate']):.3f} "
-                     f"| {float(r['tracked_targets']):.2f} | {float(r['mean_return']):.1f} "
-                     f"| team reward, world frame; {int(r['env_steps']):,} steps (results/table5.csv) |")
-    references = {r["policy"]: r for r in read_csv(RESULTS / "heuristics.csv") if r["scenario"] == "3v3"}
-    for name in REFERENCES:
-        r = references[name]
-        lines.append(f"| {name} | | {float(r['success_rate']):.3f} | {float(r['tracked_targets']):.2f} "
-                     f"| {float(r['mean_return']):.1f} | no training |")
+        lines.append(markdown(row(label, [int(s) for s in r["seed_list"].split()], [float(r["success_rate"])],
+                                  [float(r["tracked_targets"])], [float(r["mean_return"])],
+                                  f"team reward, world frame; {int(r['env_steps']):,} steps (results/table5.csv)")))
+    heuristics = {r["policy"]: r for r in read_csv(RESULTS / "heuristics.csv") if r["scenario"] == "3v3"}
+    references = [row(name, [], [float(heuristics[name]["success_rate"])],
+                      [float(heuristics[name]["tracked_targets"])], [float(heuristics[name]["mean_return"])],
+                      "no training") for name in REFERENCES]
+    lines += [markdown(r) for r in references]
     if records:
         first = records[0]
-        lines += ["", f"BenchMARL runs: {', '.join(f'{k} {v}' for k, v in first['versions'].items())}; "
-                      f"swarmtrack commit {first['provenance']['commit']}; {first['provenance']['machine']['cpu']}, "
-                      f"{first['provenance']['machine']['cores']} cores, one torch thread a run."]
+        where = (f"BenchMARL runs: {', '.join(f'{k} {v}' for k, v in first['versions'].items())}; "
+                 f"swarmtrack commit {first['provenance']['commit'][:7]}; {first['provenance']['machine']['cpu']}, "
+                 f"{first['provenance']['machine']['cores']} cores, one torch thread a run.")
     else:
-        lines += ["", "No BenchMARL run has finished yet (`python scripts/benchmarl_compare.py train`)."]
+        where = "No BenchMARL run has finished yet (`python scripts/benchmarl_compare.py train`)."
+    lines += ["", where]
     dest = RESULTS / "benchmarl_compare.md"
     atomic_write_bytes(dest, ("\n".join(lines) + "\n").encode())
+    # the README's short version: the budgets BenchMARL has reached, and the tracker
+    readme = [markdown(r, notes=False) for budget, rs in learned.items()
+              if any(r["label"].startswith("BenchMARL") for r in rs) for r in rs]
+    if readme:
+        budgets = " and ".join(f"{b:,}" for b, rs in learned.items() if any(r["label"].startswith("BenchMARL")
+                                                                           for r in rs))
+        block = "\n".join([f"3v3 at {budgets} steps, the same 100 held-out episodes "
+                           "([results/benchmarl_compare.md](results/benchmarl_compare.md), made by "
+                           "`python scripts/benchmarl_compare.py table`; " + where + "):", "",
+                           header[0].rsplit(" notes |", 1)[0], "|---|---|---|---|---|", *readme,
+                           markdown(references[REFERENCES.index("tracker")], notes=False)])
+        if replace_marked_block(ROOT / "README.md", "benchmarl", block):
+            print(f"updated the BenchMARL table in {ROOT / 'README.md'}")
     return dest
 
 

@@ -354,7 +354,6 @@ def table() -> None:
 
 README = ROOT / "README.md"
 MAIN_JOB_STEPS = 150_000  # the README's main job: FMASAC at today's defaults, seed 0, this many steps
-RESULTS_START, RESULTS_END = "<!-- results:start -->", "<!-- results:end -->"
 PAPER_SUCCESS_3V3 = "1.00"  # the paper's Table 5, FMASAC on 3v3
 
 
@@ -390,21 +389,16 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
                                                                      ("tracker", "tracker heuristic (memory)"),
                                                                      ("oracle", "oracle (sees every target)"))]
     rows.append(f"| the paper's FMASAC | {PAPER_SUCCESS_3V3} | 3 | |")
-    block = "\n".join([RESULTS_START, "",
-                       "3v3, the same 100 held-out episodes for every row (made by "
+    from swarmtrack.io import replace_marked_block
+
+    block = "\n".join(["3v3, the same 100 held-out episodes for every row (made by "
                        "`python scripts/learning_ablation.py table`, which also writes "
                        "[results/learning_ablation.md](results/learning_ablation.md)):", "",
                        "| policy | success | targets tracked (of 3) | mean return |", "|---|---|---|---|",
-                       *[r for r in rows if r], "", RESULTS_END])
-    text = README.read_text()
-    if RESULTS_START not in text or RESULTS_END not in text:
+                       *[r for r in rows if r]])
+    if not replace_marked_block(README, "results", block):
         print(f"{README} has no results markers; left as it is")
         return
-    head, rest = text.split(RESULTS_START, 1)
-    _, tail = rest.split(RESULTS_END, 1)
-    from swarmtrack.io import atomic_write_bytes
-
-    atomic_write_bytes(README, (head + block + tail).encode())
     print(f"updated the results table in {README}")
 
 

@@ -8,7 +8,7 @@ import stat
 import pytest
 
 from swarmtrack.cli import main
-from swarmtrack.io import atomic_write_bytes
+from swarmtrack.io import atomic_write_bytes, replace_marked_block
 from swarmtrack.train.checkpoint import latest_checkpoint
 
 
@@ -235,3 +235,17 @@ def test_a_full_disk_names_the_file_and_keeps_the_old_one(tmp_path, monkeypatch)
         atomic_write_bytes(target, b"new")
     assert info.value.errno == errno.ENOSPC
     assert target.read_text() == "the old evaluation" and [p.name for p in tmp_path.iterdir()] == ["eval.json"]
+
+
+def test_a_marked_block_is_replaced_whole_and_a_file_without_markers_is_left_alone(tmp_path):
+    page = tmp_path / "README.md"
+    page.write_text("# t\n\n<!-- table:start -->\n\nold\nrows\n\n<!-- table:end -->\n\nafter\n")
+    assert replace_marked_block(page, "table", "| a |\n| b |\n")
+    assert page.read_text() == "# t\n\n<!-- table:start -->\n\n| a |\n| b |\n\n<!-- table:end -->\n\nafter\n"
+    assert replace_marked_block(page, "table", "| a |\n| b |")  # the same again: unchanged
+    assert page.read_text().count("| a |") == 1
+    for text in ("no markers\n", "<!-- table:end -->\n<!-- table:start -->\n",
+                 "<!-- other:start --><!-- other:end -->"):
+        page.write_text(text)
+        assert not replace_marked_block(page, "table", "new")
+        assert page.read_text() == text

@@ -91,8 +91,11 @@ def test_train_names_the_real_swarm_warns_before_the_first_update_and_its_bar_en
 
 
 def test_build_checks_every_field_by_its_declared_type():
+    """build's one check is the config's own __post_init__, which starts with check_fields, as every
+    config class of the package does."""
     from dataclasses import dataclass
 
+    from swarmtrack.settings import check_fields
     from swarmtrack.train.config import build
 
     @dataclass(frozen=True)
@@ -101,6 +104,9 @@ def test_build_checks_every_field_by_its_declared_type():
         rate: float | None = 0.5
         name: str = "x"
         on: bool = False
+
+        def __post_init__(self) -> None:
+            check_fields(self)
 
     assert build(Settings, {"steps": 3.0, "rate": 1, "on": 1}) == Settings(steps=3, rate=1.0, on=True)
     assert build(Settings, {"steps": None, "rate": None}) == Settings(steps=None, rate=None)

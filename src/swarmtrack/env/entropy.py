@@ -152,7 +152,6 @@ def _entropy_distance_scalar(lam: float, entropy: float) -> float:
     # Work in u = ln R. The uniform disc maximises entropy on a disc, so SE(lam, R) <= ln(pi R^2):
     # u0 = (entropy - ln pi) / 2 gives SE <= entropy and is a lower bracket (exact for lam == 0).
     u0 = 0.5 * (entropy - _LN_PI)
-    beyond_range = SwarmtrackError(f"entropy {entropy!r} nats needs a radius beyond the float range")
     if lam == 0.0:
         u_root = u0
     else:
@@ -161,7 +160,7 @@ def _entropy_distance_scalar(lam: float, entropy: float) -> float:
             return float(_spatial_entropy_array(np.asarray(lam), np.asarray(math.exp(u)))) - entropy
 
         if u0 > _U_MAX:
-            raise beyond_range
+            raise _beyond_float_range(entropy)
         f_lo = f(u0)
         if f_lo >= 0.0:
             u_root = u0
@@ -175,12 +174,16 @@ def _entropy_distance_scalar(lam: float, entropy: float) -> float:
                 while f(u_hi) <= 0.0 and u_hi < _U_MAX:  # SE grows like ln R, so this ends quickly
                     u_hi = min(u0 + 2.0 * (u_hi - u0), _U_MAX)
             if f(u_hi) < 0.0:
-                raise beyond_range
+                raise _beyond_float_range(entropy)
             u_root = brentq(f, u0, u_hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200)
     try:
         return math.exp(u_root)
     except OverflowError:
-        raise beyond_range from None
+        raise _beyond_float_range(entropy) from None
+
+
+def _beyond_float_range(entropy: float) -> SwarmtrackError:
+    return SwarmtrackError(f"entropy {entropy!r} nats needs a radius beyond the float range")
 
 
 def entropy_distance(lam: ArrayLike, entropy: ArrayLike) -> float | np.ndarray:

@@ -11,13 +11,12 @@ import dataclasses
 import difflib
 import inspect
 import textwrap
-import typing
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from ..env.config import PARAMETERS as ENV_PARAMETERS
 from ..errors import SwarmtrackError
-from ..settings import check_fields, typed_value
+from ..settings import check_fields
 
 
 @dataclass(frozen=True)
@@ -109,13 +108,10 @@ def split_overrides(values: dict[str, Any], algo_config: type) -> Overrides:
 
 
 def build(config_type: type, values: dict[str, Any], base: Any = None) -> Any:
-    """A config dataclass from overrides, each value checked against its field's declared type
-    (``typed_value``), then against the dataclass's own ranges (``__post_init__``)."""
+    """A config dataclass from overrides; its ``__post_init__`` checks each value against the field's
+    declared type (``check_fields``), then against the dataclass's own ranges."""
     base = base if base is not None else config_type()
-    hints = typing.get_type_hints(config_type)
-    typed = {f.name: typed_value(f.name, values[f.name], hints[f.name]) for f in fields(config_type)
-             if f.name in values}
-    return dataclasses.replace(base, **typed)
+    return dataclasses.replace(base, **{f.name: values[f.name] for f in fields(config_type) if f.name in values})
 
 
 def field_docs(config_type: type) -> dict[str, str]:

@@ -13,8 +13,9 @@ routes give the same environment:
   ``num_envs`` copies of in a ``SerialEnv``. BenchMARL hands every copy the same seed, so each would
   draw the same episodes; the task gives copy i its own seed, ``SeedSequence([seed, i])``, instead.
 
-Either way the UAVs are one group, ``"agents"``, sharing one team reward (what the environment gives;
-swarmtrack's own learners default to per-UAV credit, docs/algorithms.md), with the global state under
+Either way the UAVs are one group, ``"agents"``, sharing one team reward (what the environment gives),
+or, on the batched route with ``credit="individual"`` (``--credit individual``), each UAV its own share
+of it, as swarmtrack's own learners train by default (docs/algorithms.md, "Credit"); the global state is under
 ``"state"`` for centralised critics and mixers. The per-UAV infos (``tracked`` and the reward terms
 tracking, collision and boundary) are in the task's ``info_spec``, so BenchMARL logs them with every
 batch (``collection/agents/info/*``) beside its return.
@@ -68,18 +69,22 @@ def _only(spec: Composite, keep: str) -> Composite:
 
 
 class SwarmtrackTask(TaskClass):
-    """config: ``scenario`` (a preset), ``route`` (``batched`` or ``pettingzoo``) and ``overrides`` (env
-    parameters, as for ``swarmtrack.env.make_config``)."""
+    """config: ``scenario`` (a preset), ``route`` (``batched`` or ``pettingzoo``), ``credit`` (``team`` or,
+    batched only, ``individual``) and ``overrides`` (env parameters, as for ``swarmtrack.env.make_config``)."""
 
     def env_config(self):
         return make_config(self.config.get("scenario", "3v3"), **self.config.get("overrides", {}))
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device) -> Any:
         cfg, route, seed = self.env_config(), self.config.get("route", "batched"), seed or 0
+        credit = self.config.get("credit", "team")
         if route == "batched":
-            return lambda: torchrl_env(cfg, num_envs=num_envs, seed=seed)
+            return lambda: torchrl_env(cfg, num_envs=num_envs, seed=seed, credit=credit)
         if route != "pettingzoo":
             raise ValueError(f"route must be 'batched' or 'pettingzoo', got {route!r}")
+        if credit != "team":
+            raise ValueError("the PettingZoo route gives the team reward only; use route 'batched' for "
+                             f"credit {credit!r}")
         copies = itertools.count()  # BenchMARL calls the function once per SerialEnv copy
 
         def make() -> EnvBase:
@@ -192,6 +197,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--algo", default="mappo", choices=sorted(ALGORITHMS))
     parser.add_argument("--route", default="batched", choices=["batched", "pettingzoo"])
     parser.add_argument("--scenario", default="3v3")
+    parser.add_argument("--credit", default="team", choices=["team", "individual"],
+                        help="each UAV trained on the team reward, or on its own share (batched route)")
     parser.add_argument("--frames", type=int, default=1_000_000, help="environment steps (BenchMARL's frames)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episode-limit", type=int, default=None, help="shorter episodes, for a quick try")
@@ -203,7 +210,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     torch.set_num_threads(1)
     overrides = {} if args.episode_limit is None else {"episode_limit": args.episode_limit}
     task = Swarmtrack.TRACKING.get_task(config={"scenario": args.scenario, "route": args.route,
-                                                "overrides": overrides})
+                                                "credit": args.credit, "overrides": overrides})
     experiment = experiment_for(args.algo, task, args.frames, args.seed, args.out, args.frames_per_batch,
                                 args.train_iters)
     experiment.run()

@@ -2,11 +2,12 @@
 
     pip install torch==2.13.0 -e ".[benchmarl]"
     python scripts/benchmarl_compare.py train [--algos mappo qmix] [--seeds 0 1 2] [--frames 1005000]
+                                              [--credit team|individual]
     python scripts/benchmarl_compare.py table
 
 ``train`` runs ``examples/benchmarl_task.py`` (the batched route, BenchMARL's own default settings and
 MLP networks, one torch thread) for each learner and seed that has no result yet, and writes
-``runs/benchmarl/<algo>_3v3_<frames>_seed<k>/held_out.json``: the trained policy's most likely action on the
+``runs/benchmarl/<algo>_3v3_<frames>[_individual]_seed<k>/held_out.json``: the trained policy's most likely action on the
 100 held-out 3v3 episodes (seed 12345), the frames, the wall time, and the versions, commit and machine.
 ``table`` writes ``results/benchmarl_compare.md`` from those files, beside swarmtrack's learners at
 the same budget, 300,000 or 1,005,000 steps (``results/learning_ablation.csv``: today's defaults, and
@@ -46,22 +47,23 @@ def example():
     return importlib.import_module("benchmarl_task")
 
 
-def train(algos: list[str], seeds: list[int], frames: int, extra: list[str]) -> None:
+def train(algos: list[str], seeds: list[int], frames: int, credit: str, extra: list[str]) -> None:
     from swarmtrack.io import atomic_write_json, provenance
 
     task = example()
     for seed in seeds:  # seed-major, so a stopped sweep still fills every row
         for algo in algos:
-            out = RUNS / f"{algo}_3v3_{frames}_seed{seed}"
+            out = RUNS / f"{algo}_3v3_{frames}{'' if credit == 'team' else '_' + credit}_seed{seed}"
             if (out / "held_out.json").exists():
                 continue
+            made_by = provenance()  # the code as the run starts, not as it ends
             start = time.perf_counter()
             result = task.main(["--algo", algo, "--seed", str(seed), "--frames", str(frames), "--out", str(out),
-                                *extra])
-            record = {"algo": algo, "seed": seed, "frames": frames, "extra": extra, **result,
+                                "--credit", credit, *extra])
+            record = {"algo": algo, "seed": seed, "frames": frames, "credit": credit, "extra": extra, **result,
                       "wall_s": time.perf_counter() - start,
                       "versions": {k: version(k) for k in ("benchmarl", "torchrl", "tensordict", "torch")},
-                      "provenance": provenance()}
+                      "provenance": made_by}
             atomic_write_json(out / "held_out.json", record)
             print(f"{algo} seed {seed}: success {result['success_rate']:.3f} in {record['wall_s'] / 60:.0f} min")
 
@@ -87,12 +89,16 @@ def markdown(r: dict, notes: bool = True) -> str:
 def rows_at(budget: int, records: list[dict], ablation: list[dict[str, str]]) -> list[dict]:
     """BenchMARL's learners and swarmtrack's at one budget (learning_ablation's milestones)."""
     out = []
-    for algo in sorted({r["algo"] for r in records if r["frames"] == budget}):
-        mine = sorted((r for r in records if r["algo"] == algo and r["frames"] == budget), key=lambda r: r["seed"])
-        out.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP)", [r["seed"] for r in mine],
-                       [r["success_rate"] for r in mine], [r["tracked_targets"] for r in mine],
-                       [r["mean_return"] for r in mine],
-                       f"{budget:,} frames; team reward, the observation as given (world frame); "
+    kinds = sorted({(r["algo"], r.get("credit", "team")) for r in records if r["frames"] == budget},
+                   key=lambda k: (k[0], k[1] != "team"))
+    for algo, credit in kinds:
+        mine = sorted((r for r in records if (r["algo"], r.get("credit", "team")) == (algo, credit)
+                       and r["frames"] == budget), key=lambda r: r["seed"])
+        reward = "team reward" if credit == "team" else "each UAV on its own share of the reward"
+        out.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP{'' if credit == 'team' else ', own share'})",
+                       [r["seed"] for r in mine], [r["success_rate"] for r in mine],
+                       [r["tracked_targets"] for r in mine], [r["mean_return"] for r in mine],
+                       f"{budget:,} frames; {reward}, the observation as given (world frame); "
                        f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
     for label, variant in OURS:
         mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == str(budget)]
@@ -158,11 +164,13 @@ def main() -> None:
     p.add_argument("--algos", nargs="+", default=["mappo", "qmix"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--frames", type=int, default=FRAMES, help="1,005,000 (the paper's budget) or 300,000")
+    p.add_argument("--credit", default="team", choices=["team", "individual"],
+                   help="train each UAV on the team reward (BenchMARL's usual) or on its own share (swarmtrack's)")
     p.add_argument("extra", nargs="*", help="after --: more options for examples/benchmarl_task.py")
     sub.add_parser("table")
     args = parser.parse_args()
     if args.command == "train":
-        train(args.algos, args.seeds, args.frames, args.extra)
+        train(args.algos, args.seeds, args.frames, args.credit, args.extra)
     print(f"wrote {table()}")
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -68,6 +69,23 @@ def test_benchmarl_task_gives_every_worker_its_own_episodes(route):
     obs = first_observations(3)
     assert obs.shape[:2] == (2, 3) and not obs[0].equal(obs[1])  # worker 0's UAVs against worker 1's
     assert obs.equal(first_observations(3)) and not obs.equal(first_observations(4))
+
+
+def test_benchmarl_task_can_train_each_uav_on_its_own_share():
+    example = benchmarl_example()
+
+    def rewards(credit):
+        task = example.Swarmtrack.TRACKING.get_task(config={"scenario": "3v3", "credit": credit})
+        env = task.get_env_fun(num_envs=4, continuous_actions=False, seed=2, device="cpu")()
+        torch.manual_seed(0)  # the same random actions for both
+        return env.rollout(5, break_when_any_done=False)["next", "agents", "reward"]  # [4, 5, 3, 1]
+
+    team, own = rewards("team"), rewards("individual")
+    assert (team == team[..., :1, :]).all() and not (own == own[..., :1, :]).all()
+    torch.testing.assert_close(own.sum(-2), team[..., 0, :])
+    task = example.Swarmtrack.TRACKING.get_task(config={"route": "pettingzoo", "credit": "individual"})
+    with pytest.raises(ValueError, match="the PettingZoo route gives the team reward only"):
+        task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")
 
 
 @pytest.mark.parametrize(("algo", "route"), [("mappo", "batched"), ("qmix", "pettingzoo")])

@@ -68,3 +68,23 @@ def test_reset_and_step_give_the_same_keys_and_a_partial_reset_is_refused():
 
     with pytest.raises(ValueError, match="start and end together"):
         env.reset(TensorDict({"_reset": torch.tensor([[True], [False]])}, batch_size=[2]))
+
+
+def test_individual_credit_gives_each_uav_its_own_terms_which_sum_to_the_team_reward():
+    cfg = make_config("3v3", episode_limit=6)
+    team, own = torchrl_env(cfg, num_envs=3, seed=5), torchrl_env(cfg, num_envs=3, seed=5, credit="individual")
+    td_team, td_own = team.reset(), own.reset()
+    rng, nonzero = np.random.default_rng(1), 0
+    for _ in range(6):
+        actions = torch.from_numpy(rng.integers(0, cfg.n_actions, (3, cfg.n_uavs)))
+        td_team["agents", "action"], td_own["agents", "action"] = actions, actions.clone()
+        td_team, td_own = team.step(td_team)["next"], own.step(td_own)["next"]
+        info = td_own["agents", "info"]
+        mine = td_own["agents", "reward"].squeeze(-1)
+        # kappa is 0 outside swarmtrack's own loop, so a UAV's share is its tracking, collision and boundary
+        torch.testing.assert_close(mine, info["tracking"] + info["collision"] + info["boundary"])
+        torch.testing.assert_close(mine.sum(-1), td_team["agents", "reward"][:, 0, 0])
+        nonzero += int((mine != 0).sum())
+    assert nonzero > 0  # the shares were not all zero, so the sums above compared something
+    with pytest.raises(ValueError, match="credit must be 'team' or 'individual', got 'own'"):
+        torchrl_env("3v3", credit="own")

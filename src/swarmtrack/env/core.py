@@ -306,6 +306,13 @@ def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, n
     return out
 
 
+def reward_shares(info: dict[str, Any]) -> np.ndarray:
+    """Each UAV's own share of the team reward, [B, n], from a step's infos: its tracking, collision and
+    boundary terms plus an equal share of the SER term, ``kappa ser / n``; the shares sum to the reward."""
+    n = info["tracking"].shape[-1]
+    return info["tracking"] + info["collision"] + info["boundary"] + (info["kappa"] * info["ser"])[:, None] / n
+
+
 def compute_observations(cfg: EnvConfig, uav_xy, uav_heading, target_xy, target_heading,
                          last_rate=None) -> np.ndarray:
     """Observations [B, n, obs_dim] of a given state (batched or unbatched inputs)."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import os
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -437,11 +438,12 @@ def _episode_figure(cfg: EnvConfig, traj: Trajectory, title: str | None, view: V
         tracking = 100 * (nearest_target <= cfg.obs_range).mean()
         title = (f"{n} UAV{'s' * (n != 1)} vs {m} target{'s' * (m != 1)}, {int(steps[-1] - steps[0])} steps: "
                  f"a UAV has a target in sensing range in {tracking:.0f}% of UAV-steps")
-    fig.suptitle(title, fontsize=12)
+    fig.suptitle(textwrap.fill(title, _TITLE_WIDTH), fontsize=12)  # a long run name would run off the page
     return fig
 
 
 _LEGEND_EXTRA = 7  # legend entries besides the UAVs
+_TITLE_WIDTH = 130  # characters of a 12-point title line across the 13-inch figure
 
 
 def _legend_columns(n_uavs: int) -> int:

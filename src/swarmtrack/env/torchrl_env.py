@@ -8,7 +8,7 @@ UAVs are one group, ``"agents"``, and every key is batch-first.
 |---|---|---|
 | ``("agents", "observation")`` | ``[B, n, obs_dim]`` | float32, bounded as in observations.py |
 | ``("agents", "action")`` | ``[B, n]`` | int64 in ``[0, N_a)`` (categorical) |
-| ``("agents", "reward")`` | ``[B, n, 1]`` | the team reward, shared by every UAV |
+| ``("agents", "reward")`` | ``[B, n, 1]`` | the team reward for every UAV, or each UAV's own share (``credit``) |
 | ``("agents", "info", K)`` | ``[B, n]`` | K: tracking, collision, boundary (each UAV's reward terms), tracked |
 | ``"state"`` | ``[B, state_dim]`` | the global state, for centralised critics and mixers |
 | ``"done"``, ``"terminated"``, ``"truncated"`` | ``[B, 1]`` | episodes end by the time limit only |
@@ -30,15 +30,20 @@ from torchrl.envs import EnvBase
 
 from ..errors import SwarmtrackError
 from .config import EnvConfig, make_config
-from .core import VectorTrackingEnv
+from .core import VectorTrackingEnv, reward_shares
 
 AGENT_INFO_KEYS = ("tracking", "collision", "boundary", "tracked")
+CREDITS = ("team", "individual")
 
 
 class TrackingTorchRLEnv(EnvBase):
     """``batch_size=[B]`` episodes of one swarm preset, as a TorchRL environment."""
 
-    def __init__(self, config: EnvConfig, num_envs: int = 1, seed: int = 0, seed_domain: str = "train"):
+    def __init__(self, config: EnvConfig, num_envs: int = 1, seed: int = 0, seed_domain: str = "train",
+                 credit: str = "team"):
+        if credit not in CREDITS:
+            raise SwarmtrackError(f"credit must be 'team' or 'individual', got {credit!r}")
+        self.credit = credit
         self.core = VectorTrackingEnv(config, num_envs=num_envs, seed=seed, seed_domain=seed_domain)
         B, n = self.core.num_envs, config.n_uavs
         super().__init__(batch_size=torch.Size([B]), device="cpu")
@@ -92,7 +97,10 @@ class TrackingTorchRLEnv(EnvBase):
         actions = tensordict["agents", "action"]
         _, reward, terminated, truncated, info = self.core.step(actions.numpy())
         B, n = self.core.num_envs, self.n_agents
-        shared = torch.as_tensor(reward, dtype=torch.float32).reshape(B, 1, 1).expand(B, n, 1).clone()
+        if self.credit == "team":
+            shared = torch.as_tensor(reward, dtype=torch.float32).reshape(B, 1, 1).expand(B, n, 1).clone()
+        else:  # each UAV's own terms, as swarmtrack's learners train by default (docs/algorithms.md, Credit)
+            shared = torch.as_tensor(reward_shares(info), dtype=torch.float32).reshape(B, n, 1)
         terminated = torch.as_tensor(terminated).reshape(B, 1)
         truncated = torch.as_tensor(truncated).reshape(B, 1)
         out = self._observation(info, shared)
@@ -107,7 +115,7 @@ class TrackingTorchRLEnv(EnvBase):
 
 
 def torchrl_env(scenario: str | EnvConfig = "3v3", num_envs: int = 1, seed: int = 0, seed_domain: str = "train",
-                **overrides: Any) -> TrackingTorchRLEnv:
+                credit: str = "team", **overrides: Any) -> TrackingTorchRLEnv:
     """The TorchRL env of a preset (or config) with parameter overrides."""
     return TrackingTorchRLEnv(make_config(scenario, **overrides), num_envs=num_envs, seed=seed,
-                              seed_domain=seed_domain)
+                              seed_domain=seed_domain, credit=credit)

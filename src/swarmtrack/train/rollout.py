@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..env.core import VectorTrackingEnv
+from ..env.core import VectorTrackingEnv, reward_shares
 from ..env.metrics import EpisodeRecorder
 
 
@@ -36,8 +36,7 @@ def collect_episodes(env: VectorTrackingEnv, policy: Any, kappa: np.ndarray) -> 
         out["actions"][:, t] = actions
         out["reward"][:, t] = reward
         out["ser"][:, t] = info["ser"]
-        out["agent_reward"][:, t] = (info["tracking"] + info["collision"] + info["boundary"]
-                                     + (info["kappa"] * info["ser"])[:, None] / n)
+        out["agent_reward"][:, t] = reward_shares(info)
         recorder.record(env, reward - info["kappa"] * info["ser"], info)
     out["obs"][:, T] = obs
     out["state"][:, T] = env.state()

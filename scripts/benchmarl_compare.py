@@ -7,8 +7,9 @@
 
 ``train`` runs ``examples/benchmarl_task.py`` (the batched route, BenchMARL's own default settings and
 MLP networks, one torch thread) for each learner and seed that has no result yet, and writes
-``runs/benchmarl/<algo>_3v3_<frames>[_individual]_seed<k>/held_out.json``: the trained policy's most likely action on the
-100 held-out 3v3 episodes (seed 12345), the frames, the wall time, and the versions, commit and machine.
+``runs/benchmarl/<algo>_3v3_<frames>[_individual]_seed<k>/held_out.json``: the trained policy's most
+likely action on the 100 held-out 3v3 episodes (seed 12345), the frames, the wall time, and the
+versions, commit and machine.
 ``table`` writes ``results/benchmarl_compare.md`` from those files, beside swarmtrack's learners at
 the same budget, 300,000 or 1,005,000 steps (``results/learning_ablation.csv``: today's defaults, and
 MAPPO with the team reward and fixed slots, the setting closest to what BenchMARL gets;
@@ -133,12 +134,15 @@ def table() -> Path:
     lines += [markdown(r) for r in references]
     if records:
         first = records[0]
+        commits = sorted({r["provenance"]["commit"][:7] + "-dirty" * r["provenance"]["commit"].endswith("-dirty")
+                          for r in records})
         where = (f"BenchMARL runs: {', '.join(f'{k} {v}' for k, v in first['versions'].items())}; "
-                 f"swarmtrack commit {first['provenance']['commit'][:7]}; {first['provenance']['machine']['cpu']}, "
-                 f"{first['provenance']['machine']['cores']} cores, one torch thread a run.")
+                 f"swarmtrack commit{'s' * (len(commits) > 1)} {', '.join(commits)}; "
+                 f"{first['provenance']['machine']['cpu']}, {first['provenance']['machine']['cores']} cores, "
+                 "one torch thread a run")
     else:
         where = "No BenchMARL run has finished yet (`python scripts/benchmarl_compare.py train`)."
-    lines += ["", where]
+    lines += ["", where + "."]
     dest = RESULTS / "benchmarl_compare.md"
     atomic_write_bytes(dest, ("\n".join(lines) + "\n").encode())
     # the README's short version: the budgets BenchMARL has reached, and the tracker
@@ -147,9 +151,9 @@ def table() -> Path:
     if readme:
         budgets = " and ".join(f"{b:,}" for b, rs in learned.items() if any(r["label"].startswith("BenchMARL")
                                                                            for r in rs))
-        block = "\n".join([f"3v3 at {budgets} steps, the same 100 held-out episodes "
-                           "([results/benchmarl_compare.md](results/benchmarl_compare.md), made by "
-                           "`python scripts/benchmarl_compare.py table`; " + where + "):", "",
+        block = "\n".join([f"3v3 at {budgets} steps, the same 100 held-out episodes (made by "
+                           "`python scripts/benchmarl_compare.py table`; versions, commit, machine and more rows in "
+                           "[results/benchmarl_compare.md](results/benchmarl_compare.md)):", "",
                            header[0].rsplit(" notes |", 1)[0], "|---|---|---|---|---|", *readme,
                            markdown(references[REFERENCES.index("tracker")], notes=False)])
         if replace_marked_block(ROOT / "README.md", "benchmarl", block):

@@ -179,6 +179,7 @@ SIZES_RECORD = RESULTS / "transfer_sizes.json"
 PRETRAINED = ROOT / "pretrained"
 ZERO_SHOT = "FMASAC trained on 3v3 (seed 3), zero-shot"
 FINE_TUNED = f"FMASAC trained on 3v3 (seed 3), then {FINETUNE_STEPS // 1000}k steps on the size"
+FINE_TUNED_NO_COLLISION = f"{FINE_TUNED} without the collision penalty"
 SIZE_SPECIFIC = "FMASAC trained on the size (defaults)"
 SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
 # 10 episodes of 10v10 are about the 96 UAV-episodes of a 3v3 minibatch of 32, at a third of the update's cost
@@ -186,9 +187,11 @@ SIZE_SPECIFIC_B10 = "FMASAC trained on the size (defaults, batch_size=10)"
 MAPPO_SIZE_SPECIFIC = "MAPPO trained on the size (defaults)"
 # trained with the pair penalty confined to 1 m (safe_distance=1), evaluated on the standard size like every row
 MAPPO_NO_COLLISION = "MAPPO trained on the size without the collision penalty"
+FMASAC_NO_COLLISION = "FMASAC trained on the size without the collision penalty"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
-             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
+             FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*", MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*",
+             MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
 
 
 def size_policies() -> list[tuple[str, Path, str]]:
@@ -196,6 +199,8 @@ def size_policies() -> list[tuple[str, Path, str]]:
     found = [(ZERO_SHOT, PRETRAINED / "fmasac_3v3_defaults", size) for size in SIZES]
     for size in SIZES:
         found += [(FINE_TUNED, p, size) for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_seed*"))]
+        found += [(FINE_TUNED_NO_COLLISION, p, size)
+                  for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_nocollision_seed*"))]
         for label, pattern in SIZE_RUNS.items():
             found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":
@@ -241,7 +246,7 @@ def write_sizes(record: dict[str, dict]) -> None:
     """results/transfer_sizes.md and .png from the record: one column per size, one row per kind of policy."""
     from swarmtrack.io import atomic_write_bytes
 
-    labels = [ZERO_SHOT, FINE_TUNED, *SIZE_RUNS, SIZE_SPECIFIC_PAPER, *REFERENCES]
+    labels = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, SIZE_SPECIFIC_PAPER, *REFERENCES]
     rows = {label: {size: [r for r in record.values() if r["label"] == label and r["scenario"] == size]
                     for size in SIZES} for label in labels}
     rows = {label: by_size for label, by_size in rows.items() if any(by_size.values())}

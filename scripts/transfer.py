@@ -335,15 +335,17 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
 
 def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / "transfer.png",
                  title: str = "Trained on 3v3, evaluated on larger swarms") -> None:
+    from matplotlib import colormaps
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6.4, 4.0), dpi=120)
+    fig = Figure(figsize=(10.0, 4.4), dpi=120)
     ax = fig.add_subplot()
-    for name, by_scen in rows.items():
+    palette = colormaps["tab20"].colors  # 20 distinct colours: every row keeps its own
+    for i, (name, by_scen) in enumerate(rows.items()):
         shown = [k for k, s in enumerate(SIZES) if by_scen.get(s)]
         means = [np.mean([r["success"] for r in by_scen[SIZES[k]]]) for k in shown]
         style = "-o" if name not in REFERENCES else "--s"
-        ax.plot(shown, means, style, label=name)
+        ax.plot(shown, means, style, label=name, color=palette[2 * i % 20 + 2 * i // 20 % 2])
         for k, s in enumerate(SIZES):  # each seed as a dot
             if len(by_scen.get(s, [])) > 1:
                 ax.plot([k] * len(by_scen[s]), [r["success"] for r in by_scen[s]], ".", color=ax.lines[-1].get_color(),
@@ -353,7 +355,7 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
     ax.set_ylabel("held-out success rate")
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes, hiding no line
     fig.tight_layout()
     fig.savefig(dest)
     print(f"wrote {dest}")

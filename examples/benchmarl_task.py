@@ -48,7 +48,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from swarmtrack.env import make_config
 from swarmtrack.env.pettingzoo_env import TrackingParallelEnv
-from swarmtrack.env.torchrl_env import torchrl_env
+from swarmtrack.env.torchrl_env import CREDITS, torchrl_env
 from swarmtrack.eval.evaluate import run_episodes
 
 ALGORITHMS = {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig, "vdn": VdnConfig, "iql": IqlConfig,
@@ -197,7 +197,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--algo", default="mappo", choices=sorted(ALGORITHMS))
     parser.add_argument("--route", default="batched", choices=["batched", "pettingzoo"])
     parser.add_argument("--scenario", default="3v3")
-    parser.add_argument("--credit", default="team", choices=["team", "individual"],
+    parser.add_argument("--credit", default="team", choices=CREDITS,
                         help="each UAV trained on the team reward, or on its own share (batched route)")
     parser.add_argument("--frames", type=int, default=1_000_000, help="environment steps (BenchMARL's frames)")
     parser.add_argument("--seed", type=int, default=0)

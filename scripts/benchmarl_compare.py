@@ -162,13 +162,15 @@ def table() -> Path:
 
 
 def main() -> None:
+    from swarmtrack.env.core import CREDITS
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("train")
     p.add_argument("--algos", nargs="+", default=["mappo", "qmix"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--frames", type=int, default=FRAMES, help="1,005,000 (the paper's budget) or 300,000")
-    p.add_argument("--credit", default="team", choices=["team", "individual"],
+    p.add_argument("--credit", default="team", choices=CREDITS,
                    help="train each UAV on the team reward (BenchMARL's usual) or on its own share (swarmtrack's)")
     p.add_argument("extra", nargs="*", help="after --: more options for examples/benchmarl_task.py")
     sub.add_parser("table")

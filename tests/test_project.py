@@ -43,9 +43,11 @@ def _import_graph() -> dict[str, set[str]]:
                 base = package[: len(package) - node.level + 1]
                 target = ".".join(base + ([node.module] if node.module else []))
                 names = [f"{target}.{a.name}" for a in node.names]
-                edges.update(n for n in names if (root / n.replace(".", "/")).with_suffix(".py").exists()
-                             or (root / n.replace(".", "/") / "__init__.py").exists())
-                edges.add(target)
+                submodules = [n for n in names if (root / n.replace(".", "/")).with_suffix(".py").exists()
+                              or (root / n.replace(".", "/") / "__init__.py").exists()]
+                edges.update(submodules)
+                if node.module or len(submodules) < len(names):  # `from . import sub` reads no package name
+                    edges.add(target)
             elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("swarmtrack"):
                 edges.add(node.module)
         edges.discard(module)

@@ -82,10 +82,9 @@ def replace_marked_block(path: str | os.PathLike, name: str, body: str) -> bool:
     """Replace the text between ``<!-- name:start -->`` and ``<!-- name:end -->`` in a Markdown file
     (atomically), keeping the markers; False, with the file untouched, where it lacks them."""
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
-    text = Path(path).read_text()
-    if start not in text or end not in text.split(start, 1)[1]:
+    head, found, rest = Path(path).read_text().partition(start)
+    if not found or end not in rest:
         return False
-    head, rest = text.split(start, 1)
     tail = rest.split(end, 1)[1]
     atomic_write_bytes(path, f"{head}{start}\n\n{body.strip()}\n\n{end}{tail}".encode())
     return True

@@ -21,6 +21,7 @@ import torch
 from torch.nn import functional as F
 
 from ..env.config import EnvConfig
+from ..env.core import CREDITS
 from ..env.observations import ObsLayout
 from ..errors import SwarmtrackError
 from ..nn import ActorSet, EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
@@ -81,7 +82,6 @@ class EnvSpec:
         return lambda: EntitySetEncoder(layout, cfg.hidden_dim)
 
 
-CREDITS = ("team", "individual")
 ENCODERS = ("slots", "sets")
 STATE_ENCODERS = ("flat", "sets")
 

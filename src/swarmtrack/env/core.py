@@ -306,6 +306,9 @@ def compute_rewards(cfg: EnvConfig, uav_xy, target_xy, kappa=0.0) -> dict[str, n
     return out
 
 
+CREDITS = ("team", "individual")  # whose reward trains a UAV: the team's, or its own share (reward_shares)
+
+
 def reward_shares(info: dict[str, Any]) -> np.ndarray:
     """Each UAV's own share of the team reward, [B, n], from a step's infos: its tracking, collision and
     boundary terms plus an equal share of the SER term, ``kappa ser / n``; the shares sum to the reward."""

@@ -30,10 +30,9 @@ from torchrl.envs import EnvBase
 
 from ..errors import SwarmtrackError
 from .config import EnvConfig, make_config
-from .core import VectorTrackingEnv, reward_shares
+from .core import CREDITS, VectorTrackingEnv, reward_shares
 
 AGENT_INFO_KEYS = ("tracking", "collision", "boundary", "tracked")
-CREDITS = ("team", "individual")
 
 
 class TrackingTorchRLEnv(EnvBase):
@@ -42,7 +41,7 @@ class TrackingTorchRLEnv(EnvBase):
     def __init__(self, config: EnvConfig, num_envs: int = 1, seed: int = 0, seed_domain: str = "train",
                  credit: str = "team"):
         if credit not in CREDITS:
-            raise SwarmtrackError(f"credit must be 'team' or 'individual', got {credit!r}")
+            raise SwarmtrackError(f"credit must be {' or '.join(map(repr, CREDITS))}, got {credit!r}")
         self.credit = credit
         self.core = VectorTrackingEnv(config, num_envs=num_envs, seed=seed, seed_domain=seed_domain)
         B, n = self.core.num_envs, config.n_uavs

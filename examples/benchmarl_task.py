@@ -3,6 +3,7 @@
     pip install torch==2.13.0 -e ".[benchmarl]"
     python examples/benchmarl_task.py [--algo mappo|qmix|masac|...] [--route batched|pettingzoo]
                                       [--scenario 3v3] [--frames 1000000] [--seed 0] [--out DIR]
+                                      [--credit team|individual] [--features raw|learner]
 
 ``SwarmtrackTask`` is a BenchMARL ``TaskClass`` (BenchMARL 1.5; it holds TorchRL at 0.11). Its two
 routes give the same environment:
@@ -16,7 +17,12 @@ routes give the same environment:
 Either way the UAVs are one group, ``"agents"``, sharing one team reward (what the environment gives),
 or, on the batched route with ``credit="individual"`` (``--credit individual``), each UAV its own share
 of it, as swarmtrack's own learners train by default (docs/algorithms.md, "Credit"); the global state is under
-``"state"`` for centralised critics and mixers. The per-UAV infos (``tracked`` and the reward terms
+``"state"`` for centralised critics and mixers. ``--features learner`` (batched route) hands BenchMARL's
+networks, in place of the raw observation, what swarmtrack's learners read by default: every vector in
+the UAV's body frame and its memory of each target (``swarmtrack.nn.features.Featuriser``, computed
+from each UAV's own observations only, so acting stays decentralised). With it and ``--credit
+individual``, the difference left between BenchMARL's learners and swarmtrack's is the learners and
+their networks (an MLP here, a GRU and a set encoder there). The per-UAV infos (``tracked`` and the reward terms
 tracking, collision and boundary) are in the task's ``info_spec``, so BenchMARL logs them with every
 batch (``collection/agents/info/*``) beside its return.
 
@@ -47,13 +53,21 @@ from torchrl.envs.libs.pettingzoo import PettingZooWrapper
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from swarmtrack.env import make_config
+from swarmtrack.env.observations import ObsLayout
 from swarmtrack.env.pettingzoo_env import TrackingParallelEnv
 from swarmtrack.env.torchrl_env import CREDITS, torchrl_env
 from swarmtrack.eval.evaluate import run_episodes
+from swarmtrack.nn.features import Featuriser
 
 ALGORITHMS = {"mappo": MappoConfig, "ippo": IppoConfig, "qmix": QmixConfig, "vdn": VdnConfig, "iql": IqlConfig,
               "masac": MasacConfig, "maddpg": MaddpgConfig}
 GROUP = "agents"
+FEATURES = ("raw", "learner")
+
+
+def learner_features(cfg) -> Featuriser:
+    """What swarmtrack's learners read by default: the body frame and the target memory."""
+    return Featuriser("body", ObsLayout.of(cfg), memory=True, env=cfg)
 
 
 def _only(spec: Composite, keep: str) -> Composite:
@@ -70,21 +84,25 @@ def _only(spec: Composite, keep: str) -> Composite:
 
 class SwarmtrackTask(TaskClass):
     """config: ``scenario`` (a preset), ``route`` (``batched`` or ``pettingzoo``), ``credit`` (``team`` or,
-    batched only, ``individual``) and ``overrides`` (env parameters, as for ``swarmtrack.env.make_config``)."""
+    batched only, ``individual``), ``features`` (``raw`` or, batched only, ``learner``) and ``overrides``
+    (env parameters, as for ``swarmtrack.env.make_config``)."""
 
     def env_config(self):
         return make_config(self.config.get("scenario", "3v3"), **self.config.get("overrides", {}))
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device) -> Any:
         cfg, route, seed = self.env_config(), self.config.get("route", "batched"), seed or 0
-        credit = self.config.get("credit", "team")
+        credit, features = self.config.get("credit", "team"), self.config.get("features", "raw")
+        if features not in FEATURES:
+            raise ValueError(f"features must be 'raw' or 'learner', got {features!r}")
         if route == "batched":
-            return lambda: torchrl_env(cfg, num_envs=num_envs, seed=seed, credit=credit)
+            featuriser = learner_features(cfg) if features == "learner" else None
+            return lambda: torchrl_env(cfg, num_envs=num_envs, seed=seed, credit=credit, featuriser=featuriser)
         if route != "pettingzoo":
             raise ValueError(f"route must be 'batched' or 'pettingzoo', got {route!r}")
-        if credit != "team":
-            raise ValueError("the PettingZoo route gives the team reward only; use route 'batched' for "
-                             f"credit {credit!r}")
+        if credit != "team" or features != "raw":
+            raise ValueError("the PettingZoo route gives the team reward and the raw observation only; use route "
+                             f"'batched' for credit {credit!r} and features {features!r}")
         copies = itertools.count()  # BenchMARL calls the function once per SerialEnv copy
 
         def make() -> EnvBase:
@@ -141,26 +159,33 @@ class Swarmtrack(Task):
 
 
 class HeldOutPolicy:
-    """A BenchMARL policy behind swarmtrack's ``Policy`` interface (``act(obs) -> actions``)."""
+    """A BenchMARL policy behind swarmtrack's ``Policy`` interface (``act(obs) -> actions``), reading the
+    observation through ``featuriser`` if it was trained on one."""
 
     privileged = False
 
-    def __init__(self, policy, name: str):
-        self.policy, self.name = policy, name
+    def __init__(self, policy, name: str, featuriser: Featuriser | None = None):
+        self.policy, self.name, self.featuriser, self.state = policy, name, featuriser, None
 
     def reset(self, num_envs: int) -> None:
-        pass  # the MLP policies keep no state between steps
+        # the MLP keeps no state between steps; the featuriser's memory starts each episode afresh
+        self.state = None if self.featuriser is None else self.featuriser.initial_state(num_envs)
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
-        td = TensorDict({GROUP: TensorDict({"observation": torch.from_numpy(obs)}, batch_size=obs.shape[:2])},
-                        batch_size=obs.shape[:1])
+        x = torch.from_numpy(obs)
+        if self.featuriser is not None:
+            x, self.state = self.featuriser.step(x, self.state)
+        td = TensorDict({GROUP: TensorDict({"observation": x}, batch_size=obs.shape[:2])}, batch_size=obs.shape[:1])
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             return self.policy(td)[GROUP, "action"].numpy()
 
 
-def held_out(experiment: Experiment, scenario: str, episodes: int = 100, **overrides: Any) -> dict[str, float]:
+def held_out(experiment: Experiment, scenario: str, episodes: int = 100, features: str = "raw",
+             **overrides: Any) -> dict[str, float]:
     """The trained policy's metrics on swarmtrack's held-out episodes (the evaluation seed domain)."""
-    m = run_episodes(HeldOutPolicy(experiment.policy, "benchmarl"), make_config(scenario, **overrides), episodes)
+    cfg = make_config(scenario, **overrides)
+    featuriser = learner_features(cfg) if features == "learner" else None
+    m = run_episodes(HeldOutPolicy(experiment.policy, "benchmarl", featuriser), cfg, episodes)
     return {"success_rate": float(m.success_rate), "tracked_targets": float(m.tracked_targets.mean()),
             "mean_return": float(m.returns.mean())}
 
@@ -199,6 +224,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--scenario", default="3v3")
     parser.add_argument("--credit", default="team", choices=CREDITS,
                         help="each UAV trained on the team reward, or on its own share (batched route)")
+    parser.add_argument("--features", default="raw", choices=FEATURES,
+                        help="the raw observation, or swarmtrack's body frame and target memory (batched route)")
     parser.add_argument("--frames", type=int, default=1_000_000, help="environment steps (BenchMARL's frames)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episode-limit", type=int, default=None, help="shorter episodes, for a quick try")
@@ -210,11 +237,12 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     torch.set_num_threads(1)
     overrides = {} if args.episode_limit is None else {"episode_limit": args.episode_limit}
     task = Swarmtrack.TRACKING.get_task(config={"scenario": args.scenario, "route": args.route,
-                                                "credit": args.credit, "overrides": overrides})
+                                                "credit": args.credit, "features": args.features,
+                                                "overrides": overrides})
     experiment = experiment_for(args.algo, task, args.frames, args.seed, args.out, args.frames_per_batch,
                                 args.train_iters)
     experiment.run()
-    result = held_out(experiment, args.scenario, args.eval_episodes, **overrides)
+    result = held_out(experiment, args.scenario, args.eval_episodes, args.features, **overrides)
     print(f"BenchMARL {args.algo} ({args.route}) after {experiment.total_frames:,} frames on {args.scenario}: "
           f"held-out success {result['success_rate']:.3f}, targets {result['tracked_targets']:.2f}, "
           f"return {result['mean_return']:.1f}")

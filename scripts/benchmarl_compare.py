@@ -2,17 +2,19 @@
 
     pip install torch==2.13.0 -e ".[benchmarl]"
     python scripts/benchmarl_compare.py train [--algos mappo qmix] [--seeds 0 1 2] [--frames 1005000]
-                                              [--credit team|individual]
+                                              [--credit team|individual] [--features raw|learner]
     python scripts/benchmarl_compare.py table
 
 ``train`` runs ``examples/benchmarl_task.py`` (the batched route, BenchMARL's own default settings and
 MLP networks, one torch thread) for each learner and seed that has no result yet, and writes
-``runs/benchmarl/<algo>_3v3_<frames>[_individual]_seed<k>/held_out.json``: the trained policy's most
+``runs/benchmarl/<algo>_3v3_<frames>[_individual][_learnerfeatures]_seed<k>/held_out.json``: the trained policy's most
 likely action on the 100 held-out 3v3 episodes (seed 12345), the frames, the wall time, and the
 versions, commit and machine.
 ``table`` writes ``results/benchmarl_compare.md`` from those files, beside swarmtrack's learners at
-the same budget, 300,000 or 1,005,000 steps (``results/learning_ablation.csv``: today's defaults, and
-MAPPO with the team reward and fixed slots, the setting closest to what BenchMARL gets;
+the same budget, 300,000 or 1,005,000 steps (``results/learning_ablation.csv``: today's defaults;
+MAPPO with the team reward and fixed slots, the setting closest to what BenchMARL gets by default; and
+MAPPO with fixed slots on the inputs and credit that ``--credit individual --features learner`` give
+BenchMARL;
 ``results/table5.csv``: the paper's settings) and the reference policies (``results/heuristics.csv``),
 all on the same episodes. Nothing in the table is typed by hand.
 """
@@ -37,7 +39,8 @@ FRAMES = 1_005_000  # the paper's budget, as for swarmtrack's runs
 # swarmtrack's rows: (label, learning_ablation.csv variant) at the full budget
 OURS = (("swarmtrack FMASAC, defaults", "+ individual credit, target memory, sets"),
         ("swarmtrack MAPPO, defaults", "mappo defaults + target memory, sets"),
-        ("swarmtrack MAPPO, team reward, body frame, fixed slots, no memory", "mappo + body, 64 episodes/rollout"))
+        ("swarmtrack MAPPO, team reward, body frame, fixed slots, no memory", "mappo + body, 64 episodes/rollout"),
+        ("swarmtrack MAPPO, own share, body frame, target memory, fixed slots", "mappo defaults + target memory"))
 PAPER = (("swarmtrack FMASAC, paper's settings", "fmasac"), ("swarmtrack MAPPO, paper's settings", "mappo"))
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 
@@ -48,20 +51,26 @@ def example():
     return importlib.import_module("benchmarl_task")
 
 
-def train(algos: list[str], seeds: list[int], frames: int, credit: str, extra: list[str]) -> None:
+def run_name(algo: str, frames: int, credit: str, features: str, seed: int) -> str:
+    return (f"{algo}_3v3_{frames}{'' if credit == 'team' else '_' + credit}"
+            f"{'' if features == 'raw' else '_' + features + 'features'}_seed{seed}")
+
+
+def train(algos: list[str], seeds: list[int], frames: int, credit: str, features: str, extra: list[str]) -> None:
     from swarmtrack.io import atomic_write_json, provenance
 
     task = example()
     for seed in seeds:  # seed-major, so a stopped sweep still fills every row
         for algo in algos:
-            out = RUNS / f"{algo}_3v3_{frames}{'' if credit == 'team' else '_' + credit}_seed{seed}"
+            out = RUNS / run_name(algo, frames, credit, features, seed)
             if (out / "held_out.json").exists():
                 continue
             made_by = provenance()  # the code as the run starts, not as it ends
             start = time.perf_counter()
             result = task.main(["--algo", algo, "--seed", str(seed), "--frames", str(frames), "--out", str(out),
-                                "--credit", credit, *extra])
-            record = {"algo": algo, "seed": seed, "frames": frames, "credit": credit, "extra": extra, **result,
+                                "--credit", credit, "--features", features, *extra])
+            record = {"algo": algo, "seed": seed, "frames": frames, "credit": credit, "features": features,
+                      "extra": extra, **result,
                       "wall_s": time.perf_counter() - start,
                       "versions": {k: version(k) for k in ("benchmarl", "torchrl", "tensordict", "torch")},
                       "provenance": made_by}
@@ -90,16 +99,22 @@ def markdown(r: dict, notes: bool = True) -> str:
 def rows_at(budget: int, records: list[dict], ablation: list[dict[str, str]]) -> list[dict]:
     """BenchMARL's learners and swarmtrack's at one budget (learning_ablation's milestones)."""
     out = []
-    kinds = sorted({(r["algo"], r.get("credit", "team")) for r in records if r["frames"] == budget},
-                   key=lambda k: (k[0], k[1] != "team"))
-    for algo, credit in kinds:
-        mine = sorted((r for r in records if (r["algo"], r.get("credit", "team")) == (algo, credit)
-                       and r["frames"] == budget), key=lambda r: r["seed"])
+    def kind(r: dict) -> tuple[str, str, str]:
+        return r["algo"], r.get("credit", "team"), r.get("features", "raw")
+
+    kinds = sorted({kind(r) for r in records if r["frames"] == budget},
+                   key=lambda k: (k[0], k[1] != "team", k[2] != "raw"))
+    for algo, credit, features in kinds:
+        mine = sorted((r for r in records if kind(r) == (algo, credit, features) and r["frames"] == budget),
+                      key=lambda r: r["seed"])
         reward = "team reward" if credit == "team" else "each UAV on its own share of the reward"
-        out.append(row(f"BenchMARL {algo.upper()} (its defaults, MLP{'' if credit == 'team' else ', own share'})",
-                       [r["seed"] for r in mine], [r["success_rate"] for r in mine],
+        inputs = ("the observation as given (world frame)" if features == "raw" else
+                  "swarmtrack's input features (body frame, target memory)")
+        label = "".join([f"BenchMARL {algo.upper()} (its defaults, MLP", "" if credit == "team" else ", own share",
+                         "" if features == "raw" else ", swarmtrack's features", ")"])
+        out.append(row(label, [r["seed"] for r in mine], [r["success_rate"] for r in mine],
                        [r["tracked_targets"] for r in mine], [r["mean_return"] for r in mine],
-                       f"{budget:,} frames; {reward}, the observation as given (world frame); "
+                       f"{budget:,} frames; {reward}, {inputs}; "
                        f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
     for label, variant in OURS:
         mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == str(budget)]
@@ -172,11 +187,13 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=FRAMES, help="1,005,000 (the paper's budget) or 300,000")
     p.add_argument("--credit", default="team", choices=CREDITS,
                    help="train each UAV on the team reward (BenchMARL's usual) or on its own share (swarmtrack's)")
+    p.add_argument("--features", default="raw", choices=["raw", "learner"],
+                   help="the raw observation (BenchMARL's usual) or swarmtrack's body frame and target memory")
     p.add_argument("extra", nargs="*", help="after --: more options for examples/benchmarl_task.py")
     sub.add_parser("table")
     args = parser.parse_args()
     if args.command == "train":
-        train(args.algos, args.seeds, args.frames, args.credit, args.extra)
+        train(args.algos, args.seeds, args.frames, args.credit, args.features, args.extra)
     print(f"wrote {table()}")
 
 

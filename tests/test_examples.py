@@ -83,9 +83,10 @@ def test_benchmarl_task_can_train_each_uav_on_its_own_share():
     team, own = rewards("team"), rewards("individual")
     assert (team == team[..., :1, :]).all() and not (own == own[..., :1, :]).all()
     torch.testing.assert_close(own.sum(-2), team[..., 0, :])
-    task = example.Swarmtrack.TRACKING.get_task(config={"route": "pettingzoo", "credit": "individual"})
-    with pytest.raises(ValueError, match="the PettingZoo route gives the team reward only"):
-        task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")
+    for refused in ({"credit": "individual"}, {"features": "learner"}):
+        task = example.Swarmtrack.TRACKING.get_task(config={"route": "pettingzoo", **refused})
+        with pytest.raises(ValueError, match="the PettingZoo route gives the team reward and the raw observation only"):
+            task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")
 
 
 @pytest.mark.parametrize(("algo", "route"), [("mappo", "batched"), ("qmix", "pettingzoo")])
@@ -110,6 +111,30 @@ def test_benchmarl_policy_is_scored_on_its_most_likely_action(tmp_path):
     actions = example.HeldOutPolicy(experiment.policy, "mappo").act(td["agents", "observation"].numpy())
     logits = experiment.policy(td)["agents", "logits"]  # [16, 3, N_a], the same whatever is sampled
     assert actions.shape == (16, 3) and np.array_equal(actions, logits.argmax(-1).numpy())
+
+
+def test_benchmarl_reads_swarmtrack_learners_features_in_training_and_on_held_out_episodes(tmp_path):
+    example = benchmarl_example()
+    from swarmtrack.env.torchrl_env import torchrl_env
+
+    cfg = example.make_config("3v3")
+    task = example.Swarmtrack.TRACKING.get_task(config={"scenario": "3v3", "features": "learner",
+                                                        "credit": "individual"})
+    featured = task.get_env_fun(num_envs=4, continuous_actions=False, seed=1, device="cpu")()
+    assert featured.observation_spec["agents", "observation"].shape[-1] == example.learner_features(cfg).out_dim
+    experiment = example.experiment_for("mappo", task, 400, 0, tmp_path, frames_per_batch=200, train_iters=2)
+    policy = example.HeldOutPolicy(experiment.policy, "mappo", example.learner_features(cfg))
+    raw, policy_td = torchrl_env(cfg, num_envs=4, seed=1), featured.reset()
+    raw_td = raw.reset()
+    policy.reset(4)
+    for _ in range(5):  # held-out scoring reads the raw observation and featurises it as training did
+        actions = policy.act(raw_td["agents", "observation"].numpy())
+        assert np.array_equal(actions, experiment.policy(policy_td)["agents", "logits"].argmax(-1).numpy())
+        policy_td["agents", "action"] = raw_td["agents", "action"] = torch.from_numpy(actions)
+        policy_td, raw_td = featured.step(policy_td)["next"], raw.step(raw_td)["next"]
+    with pytest.raises(ValueError, match="features must be 'raw' or 'learner'"):
+        example.Swarmtrack.TRACKING.get_task(config={"features": "sets"}).get_env_fun(
+            num_envs=1, continuous_actions=False, seed=0, device="cpu")
 
 
 def test_rllib_ppo_trains_repeats_with_its_seed_and_renders(capsys):

@@ -88,3 +88,26 @@ def test_individual_credit_gives_each_uav_its_own_terms_which_sum_to_the_team_re
     assert nonzero > 0  # the shares were not all zero, so the sums above compared something
     with pytest.raises(ValueError, match="credit must be 'team' or 'individual', got 'own'"):
         torchrl_env("3v3", credit="own")
+
+
+def test_a_featuriser_replaces_the_observation_and_its_memory_starts_afresh_each_episode():
+    from swarmtrack.env.observations import ObsLayout
+    from swarmtrack.nn.features import Featuriser
+
+    cfg = make_config("3v3", episode_limit=6)
+    features = Featuriser("body", ObsLayout.of(cfg), memory=True, env=cfg)
+    env, raw = torchrl_env(cfg, num_envs=2, seed=5, featuriser=features), torchrl_env(cfg, num_envs=2, seed=5)
+    check_env_specs(env, seed=5)
+    assert env.observation_spec["agents", "observation"].shape == (2, 3, features.out_dim)
+    for _ in range(2):  # two episodes: the second must not remember the first's targets
+        env.set_seed(9), raw.set_seed(9)
+        torch.manual_seed(0)
+        got = env.rollout(6, break_when_any_done=False)
+        torch.manual_seed(0)  # the same random actions
+        want = raw.rollout(6, break_when_any_done=False)
+        obs = torch.cat([want["agents", "observation"][:, :1], want["next", "agents", "observation"]], 1)
+        expected = features(obs)  # the whole episode at once, [B, T+1, n, F]
+        torch.testing.assert_close(got["agents", "observation"], expected[:, :-1])
+        torch.testing.assert_close(got["next", "agents", "observation"], expected[:, 1:])
+    seen = expected[..., -features.memory.layout.n_targets * 7 :: 7]  # each slot's "known" flag
+    assert seen.any() and not seen.all()  # the check is not vacuous: some targets seen, some not

@@ -6,12 +6,20 @@ UAVs are one group, ``"agents"``, and every key is batch-first.
 
 | key | shape | |
 |---|---|---|
-| ``("agents", "observation")`` | ``[B, n, obs_dim]`` | float32, bounded as in observations.py |
+| ``("agents", "observation")`` | ``[B, n, obs_dim]`` | float32, bounded as in observations.py (or ``featuriser``'s) |
 | ``("agents", "action")`` | ``[B, n]`` | int64 in ``[0, N_a)`` (categorical) |
 | ``("agents", "reward")`` | ``[B, n, 1]`` | the team reward for every UAV, or each UAV's own share (``credit``) |
 | ``("agents", "info", K)`` | ``[B, n]`` | K: tracking, collision, boundary (each UAV's reward terms), tracked |
 | ``"state"`` | ``[B, state_dim]`` | the global state, for centralised critics and mixers |
 | ``"done"``, ``"terminated"``, ``"truncated"`` | ``[B, 1]`` | episodes end by the time limit only |
+
+``featuriser`` puts an input featurisation in place of the raw observation: any object with
+``out_dim``, ``initial_state(num_envs)`` and ``step(obs [B, n, obs_dim], state) -> (features, state)``,
+such as ``swarmtrack.nn.features.Featuriser`` (the body frame and target memory that swarmtrack's
+learners read). Its state starts afresh at every reset, so a memory sees each episode from its start,
+and it is a function of each UAV's own observations only, so acting on it stays decentralised. This
+is how a library's stock networks (BenchMARL's MLPs, say) can be given the same inputs as
+swarmtrack's learners (``examples/benchmarl_task.py --features learner``).
 
 Every episode of the batch has the same length, so the batch is done (and resets) together: a
 reset of only some of its episodes is refused. Seeding is the core's: ``env.set_seed(s)`` makes
@@ -39,7 +47,7 @@ class TrackingTorchRLEnv(EnvBase):
     """``batch_size=[B]`` episodes of one swarm preset, as a TorchRL environment."""
 
     def __init__(self, config: EnvConfig, num_envs: int = 1, seed: int = 0, seed_domain: str = "train",
-                 credit: str = "team"):
+                 credit: str = "team", featuriser: Any = None):
         if credit not in CREDITS:
             raise SwarmtrackError(f"credit must be {' or '.join(map(repr, CREDITS))}, got {credit!r}")
         self.credit = credit
@@ -48,13 +56,18 @@ class TrackingTorchRLEnv(EnvBase):
         super().__init__(batch_size=torch.Size([B]), device="cpu")
         self.config, self.n_agents = config, n
         self._next_seed: int | None = None
-        low, high = self.core.layout.bounds(config)
+        self.featuriser, self._features_state = featuriser, None
         agent = torch.Size([B, n])
+        if featuriser is None:
+            low, high = self.core.layout.bounds(config)
+            observation = Bounded(torch.as_tensor(np.broadcast_to(low, (B, n, len(low))).copy()),
+                                  torch.as_tensor(np.broadcast_to(high, (B, n, len(high))).copy()),
+                                  shape=(B, n, len(low)), dtype=torch.float32)
+        else:
+            observation = Unbounded((B, n, featuriser.out_dim), dtype=torch.float32)
         self.observation_spec = Composite(
             agents=Composite(
-                observation=Bounded(torch.as_tensor(np.broadcast_to(low, (B, n, len(low))).copy()),
-                                    torch.as_tensor(np.broadcast_to(high, (B, n, len(high))).copy()),
-                                    shape=(B, n, len(low)), dtype=torch.float32),
+                observation=observation,
                 info=Composite({k: Unbounded(agent, dtype=torch.bool if k == "tracked" else torch.float32)
                                 for k in AGENT_INFO_KEYS}, shape=agent),
                 shape=agent),
@@ -74,8 +87,10 @@ class TrackingTorchRLEnv(EnvBase):
                                  if info is not None else
                                  torch.zeros(agent, dtype=torch.bool if k == "tracked" else torch.float32)
                                  for k in AGENT_INFO_KEYS}, batch_size=agent)
-        agents = TensorDict({"observation": torch.from_numpy(self.core.observe()), "info": agent_info},
-                            batch_size=agent)
+        obs = torch.from_numpy(self.core.observe())
+        if self.featuriser is not None:
+            obs, self._features_state = self.featuriser.step(obs, self._features_state)
+        agents = TensorDict({"observation": obs, "info": agent_info}, batch_size=agent)
         if reward is not None:
             agents["reward"] = reward
         return TensorDict({"agents": agents, "state": torch.from_numpy(self.core.state())}, batch_size=self.batch_size)
@@ -87,6 +102,8 @@ class TrackingTorchRLEnv(EnvBase):
                 raise SwarmtrackError("the episodes of a batch start and end together: reset all of them or none")
         self.core.reset(seed=self._next_seed)
         self._next_seed = None
+        if self.featuriser is not None:
+            self._features_state = self.featuriser.initial_state(self.core.num_envs)
         out = self._observation(None)
         done = torch.zeros(*self.batch_size, 1, dtype=torch.bool)
         out.update({"done": done, "terminated": done.clone(), "truncated": done.clone()})
@@ -114,7 +131,7 @@ class TrackingTorchRLEnv(EnvBase):
 
 
 def torchrl_env(scenario: str | EnvConfig = "3v3", num_envs: int = 1, seed: int = 0, seed_domain: str = "train",
-                credit: str = "team", **overrides: Any) -> TrackingTorchRLEnv:
+                credit: str = "team", featuriser: Any = None, **overrides: Any) -> TrackingTorchRLEnv:
     """The TorchRL env of a preset (or config) with parameter overrides."""
     return TrackingTorchRLEnv(make_config(scenario, **overrides), num_envs=num_envs, seed=seed,
-                              seed_domain=seed_domain, credit=credit)
+                              seed_domain=seed_domain, credit=credit, featuriser=featuriser)

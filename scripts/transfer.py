@@ -188,9 +188,11 @@ MAPPO_SIZE_SPECIFIC = "MAPPO trained on the size (defaults)"
 # trained with the pair penalty confined to 1 m (safe_distance=1), evaluated on the standard size like every row
 MAPPO_NO_COLLISION = "MAPPO trained on the size without the collision penalty"
 FMASAC_NO_COLLISION = "FMASAC trained on the size without the collision penalty"
+FMASAC_NO_COLLISION_B10 = f"{FMASAC_NO_COLLISION} (batch_size=10)"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
-             FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*", MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*",
+             FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",
+             FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*", MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*",
              MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
 
 

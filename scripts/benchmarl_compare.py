@@ -43,6 +43,8 @@ OURS = (("swarmtrack FMASAC, defaults", "+ individual credit, target memory, set
         ("swarmtrack MAPPO, own share, body frame, target memory, fixed slots", "mappo defaults + target memory"))
 PAPER = (("swarmtrack FMASAC, paper's settings", "fmasac"), ("swarmtrack MAPPO, paper's settings", "mappo"))
 REFERENCES = ("random", "greedy", "tracker", "oracle")
+# FMASAC is in the README's results table above this one; the team-reward MAPPO row is in the .md file
+README_LEAVES_OUT = (OURS[0][0], OURS[2][0])
 
 
 def example():
@@ -162,7 +164,7 @@ def table() -> Path:
     atomic_write_bytes(dest, ("\n".join(lines) + "\n").encode())
     # the README's short version: the budgets BenchMARL has reached, and the tracker
     readme = [markdown(r, notes=False) for budget, rs in learned.items()
-              if any(r["label"].startswith("BenchMARL") for r in rs) for r in rs]
+              if any(r["label"].startswith("BenchMARL") for r in rs) for r in rs if r["label"] not in README_LEAVES_OUT]
     if readme:
         budgets = " and ".join(f"{b:,}" for b, rs in learned.items() if any(r["label"].startswith("BenchMARL")
                                                                            for r in rs))

@@ -70,6 +70,13 @@ def learner_features(cfg) -> Featuriser:
     return Featuriser("body", ObsLayout.of(cfg), memory=True, env=cfg)
 
 
+def featuriser_for(features: str, cfg) -> Featuriser | None:
+    """The featuriser of a ``features`` setting: none for the raw observation."""
+    if features not in FEATURES:
+        raise ValueError(f"features must be {' or '.join(map(repr, FEATURES))}, got {features!r}")
+    return learner_features(cfg) if features == "learner" else None
+
+
 def _only(spec: Composite, keep: str) -> Composite:
     """The group's entry ``keep`` of an unbatched spec, without the other group keys and the state."""
     spec = spec.clone()
@@ -93,10 +100,8 @@ class SwarmtrackTask(TaskClass):
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device) -> Any:
         cfg, route, seed = self.env_config(), self.config.get("route", "batched"), seed or 0
         credit, features = self.config.get("credit", "team"), self.config.get("features", "raw")
-        if features not in FEATURES:
-            raise ValueError(f"features must be 'raw' or 'learner', got {features!r}")
+        featuriser = featuriser_for(features, cfg)
         if route == "batched":
-            featuriser = learner_features(cfg) if features == "learner" else None
             return lambda: torchrl_env(cfg, num_envs=num_envs, seed=seed, credit=credit, featuriser=featuriser)
         if route != "pettingzoo":
             raise ValueError(f"route must be 'batched' or 'pettingzoo', got {route!r}")
@@ -184,8 +189,7 @@ def held_out(experiment: Experiment, scenario: str, episodes: int = 100, feature
              **overrides: Any) -> dict[str, float]:
     """The trained policy's metrics on swarmtrack's held-out episodes (the evaluation seed domain)."""
     cfg = make_config(scenario, **overrides)
-    featuriser = learner_features(cfg) if features == "learner" else None
-    m = run_episodes(HeldOutPolicy(experiment.policy, "benchmarl", featuriser), cfg, episodes)
+    m = run_episodes(HeldOutPolicy(experiment.policy, "benchmarl", featuriser_for(features, cfg)), cfg, episodes)
     return {"success_rate": float(m.success_rate), "tracked_targets": float(m.tracked_targets.mean()),
             "mean_return": float(m.returns.mean())}
 

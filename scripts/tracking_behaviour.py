@@ -11,12 +11,15 @@ safe distance. The 3v3 rows read the final checkpoints of the learning ablation'
 (``scripts/learning_ablation.py``), the 1v1 rows those of this script's ladder runs. Nothing is typed
 by hand. ``sizes`` does the same on 5v5 and 10v10 for the policies of ``scripts/transfer.py sizes``
 (the 3v3 policy zero-shot, fine-tuned and size-specific runs, each at its latest checkpoint), all on the
-standard preset, whatever environment settings a run trained with.
+standard preset, whatever environment settings a run trained with; it keeps every measurement in
+``results/tracking_behaviour_sizes.json`` with the SHA-256 of its checkpoint, so the table outlives the
+run folders.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -122,32 +125,94 @@ def table() -> None:
     print("\n".join(lines))
 
 
+SIZES_RECORD = ROOT.parent / "results" / "tracking_behaviour_sizes.json"
+SIZES_TABLE = SIZES_RECORD.with_suffix(".md")
+
+
+def carried_entries(table: str) -> dict[str, dict]:
+    """The learned rows of a tracking_behaviour_sizes.md written before its record existed, as entries of
+    the record, at the precision printed: their run folders were gone when the record began."""
+    keys = [k for k, _, _ in COLUMNS]
+    entries, size = {}, None
+    for line in table.splitlines():
+        if line.startswith("## "):
+            size = line[3:].strip()
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if size and len(cells) == len(keys) + 2 and cells[1] and cells[1][0].isdigit():
+            label, seeds = cells[0], [int(x) for x in cells[1].split()]
+            stats = {k: float(v) if v else float("nan") for k, v in zip(keys, cells[2:], strict=True)}
+            entries[f"{label} on {size}, seeds {cells[1]} (carried as printed)"] = {
+                "label": label, "scenario": size, "seeds": seeds, "stats": stats, "carried": True}
+    return entries
+
+
 def sizes() -> None:
+    """Measure what the record lacks (or holds for another checkpoint), then write the table from it."""
     import transfer
 
     from swarmtrack.env import make_config
-    from swarmtrack.io import atomic_write_bytes
+    from swarmtrack.io import atomic_write_json
     from swarmtrack.policies import make_policy
-    from swarmtrack.train.checkpoint import latest_checkpoint
+    from swarmtrack.train import RunSpec, load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_digest, latest_checkpoint
 
-    lines = ["# Finding, holding and sharing targets on 5v5 and 10v10", "",
-             "Made by `python scripts/tracking_behaviour.py sizes`, with the columns of `tracking_behaviour.md`, "
-             "on the standard presets' held-out episodes (seed 12345, 100 episodes). Learned rows are the mean over "
-             "their seeds' latest checkpoints (the policies and steps of `transfer_sizes.md`).", ""]
-    found = transfer.size_policies()
+    if SIZES_RECORD.exists():
+        record = json.loads(SIZES_RECORD.read_text())
+    else:
+        record = carried_entries(SIZES_TABLE.read_text()) if SIZES_TABLE.exists() else {}
+
+    def keep(key: str, entry: dict) -> None:
+        record[key] = entry
+        atomic_write_json(SIZES_RECORD, dict(sorted(record.items())))
+        print(f"measured {key}: success {entry['stats']['success']:.3f}", file=sys.stderr)
+
+    found = [(label, folder, size, RunSpec.load(folder).seed) for label, folder, size in transfer.size_policies()]
+    for key, entry in list(record.items()):  # a carried row gives way once every one of its seeds is on disk
+        on_disk = {seed for label, _, size, seed in found if (label, size) == (entry["label"], entry["scenario"])}
+        if entry.get("carried") and set(entry["seeds"]) <= on_disk:
+            del record[key]
+    carried = {(e["label"], e["scenario"], s) for e in record.values() if e.get("carried") for s in e["seeds"]}
     for size in ("5v5", "10v10"):
         cfg = make_config(size)
-        rows = [(name, "", measure(make_policy(name, cfg, seed=0), cfg)) for name in REFERENCES]
-        for label in dict.fromkeys(lab for lab, _, sz in found if sz == size):
-            if label == transfer.SIZE_SPECIFIC_PAPER:
-                continue  # nothing tracked: every column empty
-            runs = [(f, latest_checkpoint(f)) for lab, f, sz in found if lab == label and sz == size]
-            row = learned_row(label, [(f, c) for f, c in runs if c is not None], cfg)
-            if row is not None:
-                rows.append(row)
+        for name in REFERENCES:
+            if f"{name} on {size}" not in record:
+                keep(f"{name} on {size}", {"label": name, "scenario": size, "seeds": [],
+                                            "stats": measure(make_policy(name, cfg, seed=0), cfg)})
+        for label, folder, sz, seed in found:
+            ckpt = latest_checkpoint(folder)
+            if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or ckpt is None or (label, sz, seed) in carried:
+                continue  # the paper's settings track nothing; a carried row already stands for this seed
+            key, digest = f"{folder.relative_to(ROOT.parent).as_posix()} on {size}", checkpoint_digest(ckpt)
+            if record.get(key, {}).get("sha256") != digest:
+                policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
+                keep(key, {"label": label, "scenario": size, "seeds": [seed],
+                           "sha256": digest, "stats": measure(policy, cfg)})
+    write_sizes(record, [*REFERENCES, transfer.ZERO_SHOT, transfer.FINE_TUNED, transfer.FINE_TUNED_NO_COLLISION,
+                         *transfer.SIZE_RUNS])
+
+
+def write_sizes(record: dict[str, dict], labels: list[str]) -> None:
+    """tracking_behaviour_sizes.md from the record: per size, a row per label, the seed-weighted mean."""
+    from swarmtrack.io import atomic_write_bytes
+
+    lines = ["# Finding, holding and sharing targets on 5v5 and 10v10", "",
+             "Made by `python scripts/tracking_behaviour.py sizes` from `results/tracking_behaviour_sizes.json`, "
+             "its record of every measurement (with the SHA-256 of the checkpoint), with the columns of "
+             "`tracking_behaviour.md`, on the standard presets' held-out episodes (seed 12345, 100 episodes). "
+             "Learned rows are the mean over their seeds' latest checkpoints (the policies and steps of "
+             "`transfer_sizes.md`). Rows measured before the record began, whose run folders were gone by then, "
+             "are carried at the precision this table printed them.", ""]
+    for size in ("5v5", "10v10"):
+        rows = []
+        for label in labels:
+            entries = [e for e in record.values() if e["label"] == label and e["scenario"] == size]
+            if not entries:
+                continue
+            weights = [max(len(e["seeds"]), 1) for e in entries]
+            stats = {k: float(np.average([e["stats"][k] for e in entries], weights=weights)) for k, _, _ in COLUMNS}
+            rows.append((label, " ".join(str(s) for s in sorted(s for e in entries for s in e["seeds"])), stats))
         lines += markdown(size, rows)
-    out = ROOT.parent / "results" / "tracking_behaviour_sizes.md"
-    atomic_write_bytes(out, "\n".join(lines).encode())
+    atomic_write_bytes(SIZES_TABLE, "\n".join(lines).encode())
     print("\n".join(lines))
 
 

@@ -4,6 +4,7 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
     python scripts/transfer.py            # evaluates what is missing (cached), writes the table and figure
     python scripts/transfer.py finetune   # first fine-tunes each finished 3v3 FMASAC run on 5v5 and 10v10
     python scripts/transfer.py sizes      # zero-shot, fine-tuned and size-specific policies on 3v3, 5v5, 10v10
+    python scripts/transfer.py export     # the median 10v10 run without the collision penalty -> pretrained/
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
@@ -133,13 +134,13 @@ def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
 def main() -> int:
     import torch
 
-    if sys.argv[1:] == ["sizes"]:
+    if sys.argv[1:] in (["sizes"], ["export"]):
         torch.set_num_threads(1)
-        return sizes()
+        return sizes() if sys.argv[1] == "sizes" else export()
     if sys.argv[1:] == ["finetune"]:
         finetune()
     elif sys.argv[1:]:
-        print("usage: python scripts/transfer.py [finetune | sizes]", file=sys.stderr)
+        print("usage: python scripts/transfer.py [finetune | sizes | export]", file=sys.stderr)
         return 2
     from swarmtrack.policies import make_policy
     from swarmtrack.train import load_trained_policy
@@ -241,6 +242,46 @@ def sizes() -> int:
             measure(f"{ref} on {size}", {"label": ref, "scenario": size},
                     lambda cfg, r=ref: make_policy(r, cfg, seed=0))
     write_sizes(record)
+    return 0
+
+
+# the size-specific row whose median seed goes to pretrained/, under this name: the best 10v10 policy here
+EXPORT = (FMASAC_NO_COLLISION_B10, "10v10", "fmasac_10v10_nocollision")
+
+
+def export() -> int:
+    """The median seed on disk (by held-out success in the record) of the EXPORT row, at its latest
+    checkpoint, as a pretrained folder, checked on new episodes and listed in pretrained/README.md."""
+    from swarmtrack.eval import EVAL_SEED
+    from swarmtrack.eval.evaluate import evaluate
+    from swarmtrack.experiments.pretrained import check_policy, export_policy, write_index
+    from swarmtrack.train import RunSpec, load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
+
+    label, size, name = EXPORT
+    record = json.loads(SIZES_RECORD.read_text()) if SIZES_RECORD.exists() else {}
+    ranked = []
+    for lab, folder, sz in size_policies():
+        ckpt = latest_checkpoint(folder)
+        entry = record.get(f"{folder.relative_to(ROOT).as_posix()} on {size}", {})
+        if (lab, sz) == (label, size) and ckpt is not None and entry.get("sha256") == checkpoint_digest(ckpt):
+            ranked.append((entry["success"], entry["seed"], folder, ckpt))
+    if not ranked:
+        print(f"no run of {label!r} on {size} is on disk and in the record: run `sizes` first", file=sys.stderr)
+        return 2
+    ranked.sort()
+    _, seed, folder, ckpt = ranked[(len(ranked) - 1) // 2]  # the lower median for an even count
+    spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
+    # on the run's own environment, as every pretrained folder: `--scenario 10v10` gives the standard reward's return
+    held_out = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,
+                        policy_name=str(folder), episodes=EPISODES, seed=EVAL_SEED)
+    out = export_policy(folder, PRETRAINED / name, ckpt, held_out)
+    changed = {**spec.differences(RunSpec.from_settings(spec.algo, spec.scenario, spec.seed, {})), **spec.env_overrides}
+    settings = "defaults, " + " ".join(f"{k}={v}" for k, v in sorted(changed.items()))
+    write_index(PRETRAINED, [{**check_policy(out), "settings": settings, "seeds_in_row": len(ranked),
+                              "env_steps": checkpoint_steps(ckpt), "state": "finished",
+                              "row": "results/transfer_sizes.md"}])
+    print(f"exported {folder.name} (seed {seed}, the median of {len(ranked)} on disk) -> {out}")
     return 0
 
 

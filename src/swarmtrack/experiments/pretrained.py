@@ -112,8 +112,9 @@ def write_index(dest_root: Path, checks: list[dict[str, Any]]) -> list[Path]:
     checks = kept + checks
     lines = ["# Pretrained policies", "",
              "Each folder is the final policy of the median seed of a row of the table it names, made by "
-             "`swarmtrack reproduce ... --stage aggregate` (`results/table5.csv`) or "
-             "`python scripts/learning_ablation.py export` (`results/learning_ablation.md`); for a row still *in "
+             "`swarmtrack reproduce ... --stage aggregate` (`results/table5.csv`), "
+             "`python scripts/learning_ablation.py export` (`results/learning_ablation.md`) or "
+             "`python scripts/transfer.py export` (`results/transfer_sizes.md`); for a row still *in "
              "progress* (no seed has finished its budget), the policy of the checkpoint that row was evaluated "
              "at, replaced once a seed finishes. Evaluate one with "
              "`swarmtrack evaluate pretrained/fmasac_3v3 --out eval.json --violins figure9.png` "

@@ -190,11 +190,14 @@ MAPPO_SIZE_SPECIFIC = "MAPPO trained on the size (defaults)"
 MAPPO_NO_COLLISION = "MAPPO trained on the size without the collision penalty"
 FMASAC_NO_COLLISION = "FMASAC trained on the size without the collision penalty"
 FMASAC_NO_COLLISION_B10 = f"{FMASAC_NO_COLLISION} (batch_size=10)"
+# the same with one update every other episode: about 40 minutes of a quiet core on 10v10 instead of 75
+FMASAC_NO_COLLISION_B10_HALF = f"{FMASAC_NO_COLLISION} (batch_size=10, updates_per_episode=0.5)"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
              FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",
-             FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*", MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*",
-             MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
+             FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*",
+             FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
+             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
 
 
 def size_policies() -> list[tuple[str, Path, str]]:

@@ -69,15 +69,14 @@ def final_checkpoints(folders: list[Path], steps: int) -> list[tuple[Path, Path]
     return [(f, c) for f, c in found if c is not None]
 
 
-def learned_row(label: str, runs: list[tuple[Path, Path]], cfg=None) -> tuple[str, str, dict[str, float]] | None:
-    """Mean over seeds of each statistic, for the runs' final checkpoints, on their own environment (or
-    on ``cfg``)."""
+def learned_row(label: str, runs: list[tuple[Path, Path]]) -> tuple[str, str, dict[str, float]] | None:
+    """Mean over seeds of each statistic, for the runs' final checkpoints, on their own environment."""
     from swarmtrack.train import RunSpec, load_trained_policy
 
     stats = []
     for folder, ckpt in runs:
-        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)
-        stats.append(measure(policy, cfg or spec.env_config))
+        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
+        stats.append(measure(policy, spec.env_config))
     if not stats:
         return None
     seeds = " ".join(str(RunSpec.load(f).seed) for f, _ in runs)
@@ -175,14 +174,14 @@ def sizes() -> None:
     for size in ("5v5", "10v10"):
         cfg = make_config(size)
         for name in REFERENCES:
-            if f"{name} on {size}" not in record:
-                keep(f"{name} on {size}", {"label": name, "scenario": size, "seeds": [],
+            if transfer.record_key(name, size) not in record:
+                keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": [],
                                             "stats": measure(make_policy(name, cfg, seed=0), cfg)})
         for label, folder, sz, seed in found:
             ckpt = latest_checkpoint(folder)
             if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or ckpt is None or (label, sz, seed) in carried:
                 continue  # the paper's settings track nothing; a carried row already stands for this seed
-            key, digest = f"{folder.relative_to(ROOT.parent).as_posix()} on {size}", checkpoint_digest(ckpt)
+            key, digest = transfer.record_key(folder, size), checkpoint_digest(ckpt)
             if record.get(key, {}).get("sha256") != digest:
                 policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
                 keep(key, {"label": label, "scenario": size, "seeds": [seed],

@@ -190,7 +190,7 @@ MAPPO_SIZE_SPECIFIC = "MAPPO trained on the size (defaults)"
 MAPPO_NO_COLLISION = "MAPPO trained on the size without the collision penalty"
 FMASAC_NO_COLLISION = "FMASAC trained on the size without the collision penalty"
 FMASAC_NO_COLLISION_B10 = f"{FMASAC_NO_COLLISION} (batch_size=10)"
-# the same with one update every other episode: about 40 minutes of a quiet core on 10v10 instead of 75
+# the same with one update every other episode: half the updates, the biggest part of a 10v10 run's time
 FMASAC_NO_COLLISION_B10_HALF = f"{FMASAC_NO_COLLISION} (batch_size=10, updates_per_episode=0.5)"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
@@ -198,6 +198,12 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*",
              FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
              MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
+
+
+def record_key(policy: Path | str, size: str) -> str:
+    """A record's key for one policy on one size: its run folder (relative to the project) or its name."""
+    name = policy.relative_to(ROOT).as_posix() if isinstance(policy, Path) else policy
+    return f"{name} on {size}"
 
 
 def size_policies() -> list[tuple[str, Path, str]]:
@@ -238,11 +244,11 @@ def sizes() -> int:
         entry = {"label": label, "scenario": size, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed,
                  "steps": checkpoint_steps(ckpt), "budget": spec.train.total_steps,
                  "sha256": checkpoint_digest(ckpt)}
-        measure(f"{entry['run']} on {size}", entry,
+        measure(record_key(folder, size), entry,
                 lambda cfg, f=folder, c=ckpt: load_trained_policy(f, deterministic=True, checkpoint=c, env=cfg)[1])
     for ref in REFERENCES:
         for size in SIZES:
-            measure(f"{ref} on {size}", {"label": ref, "scenario": size},
+            measure(record_key(ref, size), {"label": ref, "scenario": size},
                     lambda cfg, r=ref: make_policy(r, cfg, seed=0))
     write_sizes(record)
     return 0
@@ -266,7 +272,7 @@ def export() -> int:
     ranked = []
     for lab, folder, sz in size_policies():
         ckpt = latest_checkpoint(folder)
-        entry = record.get(f"{folder.relative_to(ROOT).as_posix()} on {size}", {})
+        entry = record.get(record_key(folder, size), {})
         if (lab, sz) == (label, size) and ckpt is not None and entry.get("sha256") == checkpoint_digest(ckpt):
             ranked.append((entry["success"], entry["seed"], folder, ckpt))
     if not ranked:

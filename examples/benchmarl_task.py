@@ -4,6 +4,7 @@
     python examples/benchmarl_task.py [--algo mappo|qmix|masac|...] [--route batched|pettingzoo]
                                       [--scenario 3v3] [--frames 1000000] [--seed 0] [--out DIR]
                                       [--credit team|individual] [--features raw|learner]
+                                      [--resume]
 
 ``SwarmtrackTask`` is a BenchMARL ``TaskClass`` (BenchMARL 1.5; it holds TorchRL at 0.11). Its two
 routes give the same environment:
@@ -194,10 +195,25 @@ def held_out(experiment: Experiment, scenario: str, episodes: int = 100, feature
             "mean_return": float(m.returns.mean())}
 
 
+def latest_checkpoint(out: Path) -> Path | None:
+    """The newest BenchMARL checkpoint under ``out`` that loads, if any (BenchMARL writes them in place, so a
+    run killed while writing one leaves it cut short; the one before it is then the newest)."""
+    for path in sorted(out.glob("*/checkpoints/checkpoint_*.pt"), key=lambda p: -int(p.stem.rsplit("_", 1)[1])):
+        try:
+            torch.load(path, map_location="cpu", weights_only=False)
+        except (RuntimeError, EOFError, OSError) as e:
+            print(f"skipping {path}: it does not load ({e})")
+            continue
+        return path
+    return None
+
+
 def experiment_for(algo: str, task: TaskClass, frames: int, seed: int, out: Path,
-                   frames_per_batch: int | None = None, train_iters: int | None = None) -> Experiment:
+                   frames_per_batch: int | None = None, train_iters: int | None = None,
+                   restore: Path | None = None) -> Experiment:
     """BenchMARL's own defaults for ``algo`` and the experiment, with the budget, CPU devices, CSV logs
-    and no rendering; evaluation (BenchMARL's own, on its env) every fifth of the budget.
+    and no rendering; evaluation (BenchMARL's own, on its env) every fifth of the budget, and a checkpoint
+    every tenth (the two newest kept), so that ``restore`` can continue a run that was stopped.
     ``frames_per_batch`` and ``train_iters`` (minibatch passes on-policy, optimiser steps off-policy)
     replace BenchMARL's 6,000 frames and 45 or 1,000 iterations per batch, for a quick try."""
     config = ExperimentConfig.get_from_yaml()
@@ -213,7 +229,10 @@ def experiment_for(algo: str, task: TaskClass, frames: int, seed: int, out: Path
     batch = config.collected_frames_per_batch(ALGORITHMS[algo].on_policy())
     config.evaluation_interval = max(1, frames // 5 // batch) * batch  # BenchMARL wants a multiple of a batch
     config.evaluation_episodes = 4
+    config.checkpoint_interval = max(1, frames // 10 // batch) * batch
+    config.keep_checkpoints_num = 2
     config.checkpoint_at_end = True
+    config.restore_file = None if restore is None else str(restore)
     config.save_folder = str(out)
     out.mkdir(parents=True, exist_ok=True)
     return Experiment(task=task, algorithm_config=ALGORITHMS[algo].get_from_yaml(),
@@ -237,16 +256,24 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--frames-per-batch", type=int, default=None, help="default: BenchMARL's (6,000)")
     parser.add_argument("--train-iters", type=int, default=None, help="default: BenchMARL's (45 or 1,000)")
     parser.add_argument("--out", type=Path, default=Path("runs/benchmarl"))
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from the newest checkpoint under --out, if there is one")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     overrides = {} if args.episode_limit is None else {"episode_limit": args.episode_limit}
     task = Swarmtrack.TRACKING.get_task(config={"scenario": args.scenario, "route": args.route,
                                                 "credit": args.credit, "features": args.features,
                                                 "overrides": overrides})
+    restore = latest_checkpoint(args.out) if args.resume else None
     experiment = experiment_for(args.algo, task, args.frames, args.seed, args.out, args.frames_per_batch,
-                                args.train_iters)
+                                args.train_iters, restore)
+    # the learners, optimisers, buffers and frame count continue; the environments start new episodes
+    resumed = {"resumed_at_frames": experiment.total_frames, "train_s_before": experiment.total_time}
+    if restore is not None:
+        print(f"resuming from {restore} at {experiment.total_frames:,} frames")
     experiment.run()
     result = held_out(experiment, args.scenario, args.eval_episodes, args.features, **overrides)
+    result.update(frames=experiment.total_frames, **resumed)
     print(f"BenchMARL {args.algo} ({args.route}) after {experiment.total_frames:,} frames on {args.scenario}: "
           f"held-out success {result['success_rate']:.3f}, targets {result['tracked_targets']:.2f}, "
           f"return {result['mean_return']:.1f}")

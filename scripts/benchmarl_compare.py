@@ -6,11 +6,15 @@
     python scripts/benchmarl_compare.py table
 
 ``train`` runs ``examples/benchmarl_task.py`` (the batched route, BenchMARL's own default settings and
-MLP networks, one torch thread) for each learner and seed that has no result yet, and writes
+MLP networks, one torch thread) for each learner and seed that has no result yet, continuing from the
+run's newest checkpoint where a stopped sweep left one, and writes
 ``runs/benchmarl/<algo>_3v3_<frames>[_individual][_learnerfeatures]_seed<k>/held_out.json``: the trained policy's most
 likely action on the 100 held-out 3v3 episodes (seed 12345), the frames, the wall time, and the
 versions, commit and machine.
-``table`` writes ``results/benchmarl_compare.md`` from those files, beside swarmtrack's learners at
+``table`` first adds every ``held_out.json`` on disk to ``results/benchmarl_compare.json``, which is kept
+in the repository, so that the table outlives the run folders (rows whose folders were gone before
+that record began are carried at the precision the table printed them, and say so). It then writes
+``results/benchmarl_compare.md`` from that record, beside swarmtrack's learners at
 the same budget, 300,000 or 1,005,000 steps (``results/learning_ablation.csv``: today's defaults;
 MAPPO with the team reward and fixed slots, the setting closest to what BenchMARL gets by default; and
 MAPPO with fixed slots on the inputs and credit that ``--credit individual --features learner`` give
@@ -35,6 +39,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "benchmarl"
 RESULTS = ROOT / "results"
+RECORD = RESULTS / "benchmarl_compare.json"
+TABLE = RESULTS / "benchmarl_compare.md"
 FRAMES = 1_005_000  # the paper's budget, as for swarmtrack's runs
 # swarmtrack's rows: (label, learning_ablation.csv variant) at the full budget
 OURS = (("swarmtrack FMASAC, defaults", "+ individual credit, target memory, sets"),
@@ -67,17 +73,59 @@ def train(algos: list[str], seeds: list[int], frames: int, credit: str, features
             out = RUNS / run_name(algo, frames, credit, features, seed)
             if (out / "held_out.json").exists():
                 continue
-            made_by = provenance()  # the code as the run starts, not as it ends
+            made_by = provenance()  # the code as the run starts (or resumes), not as it ends
             start = time.perf_counter()
             result = task.main(["--algo", algo, "--seed", str(seed), "--frames", str(frames), "--out", str(out),
-                                "--credit", credit, "--features", features, *extra])
+                                "--credit", credit, "--features", features, "--resume", *extra])
             record = {"algo": algo, "seed": seed, "frames": frames, "credit": credit, "features": features,
                       "extra": extra, **result,
-                      "wall_s": time.perf_counter() - start,
+                      "wall_s": time.perf_counter() - start + result["train_s_before"],
                       "versions": {k: version(k) for k in ("benchmarl", "torchrl", "tensordict", "torch")},
                       "provenance": made_by}
             atomic_write_json(out / "held_out.json", record)
             print(f"{algo} seed {seed}: success {result['success_rate']:.3f} in {record['wall_s'] / 60:.0f} min")
+
+
+def kind_of(label: str) -> tuple[str, str, str]:
+    """(algo, credit, features) of a BenchMARL row's label, as ``rows_at`` writes it."""
+    return (label.split()[1].lower(), "individual" if "own share" in label else "team",
+            "learner" if "swarmtrack's features" in label else "raw")
+
+
+def carried_rows(table: str) -> dict[str, dict]:
+    """The BenchMARL rows of a table written before ``RECORD`` began, at the precision it printed them."""
+    where = table.rstrip().splitlines()[-1]
+    versions, commits, machine = where.removeprefix("BenchMARL runs: ").rstrip(".").split("; ")[:3]
+    provenance = {"versions": dict(v.split(" ") for v in versions.split(", ")),
+                  "commits": commits.split(" ", 2)[2].split(", "), "machine": machine.split(", one torch")[0]}
+    carried = {}
+    for line in table.splitlines():
+        if not line.startswith("| BenchMARL"):
+            continue
+        label, seeds, success, targets, returns, note = (c.strip() for c in line.strip("|").split(" | "))
+        each = success.split("(")[1].rstrip(")").split() if "(" in success else [success]
+        algo, credit, features = kind_of(label)
+        carried[f"{label}, {note.split(';')[0]}, seeds {seeds} (carried as printed)"] = {
+            "algo": algo, "credit": credit, "features": features, "frames": int(note.split()[0].replace(",", "")),
+            "seeds": [int(k) for k in seeds.split()], "success": [float(x) for x in each],
+            "tracked_targets": float(targets), "mean_return": float(returns),
+            "minutes": int(note.split("; ")[-1].split()[0]), "provenance": provenance}
+    return carried
+
+
+def updated_record() -> dict:
+    """``RECORD`` with every finished run on disk added (a run folder's own file wins over the record)."""
+    from swarmtrack.io import atomic_write_json
+
+    if RECORD.exists():
+        record = json.loads(RECORD.read_text())
+    else:
+        record = {"runs": {}, "carried": carried_rows(TABLE.read_text()) if TABLE.exists() else {}}
+    on_disk = {p.parent.name: json.loads(p.read_text()) for p in sorted(RUNS.glob("*/held_out.json"))}
+    if any(record["runs"].get(name) != run for name, run in on_disk.items()) or not RECORD.exists():
+        record["runs"].update(on_disk)
+        atomic_write_json(RECORD, {"runs": dict(sorted(record["runs"].items())), "carried": record["carried"]})
+    return record
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:
@@ -98,26 +146,31 @@ def markdown(r: dict, notes: bool = True) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-def rows_at(budget: int, records: list[dict], ablation: list[dict[str, str]]) -> list[dict]:
+def rows_at(budget: int, record: dict, ablation: list[dict[str, str]]) -> list[dict]:
     """BenchMARL's learners and swarmtrack's at one budget (learning_ablation's milestones)."""
     out = []
     def kind(r: dict) -> tuple[str, str, str]:
         return r["algo"], r.get("credit", "team"), r.get("features", "raw")
 
-    kinds = sorted({kind(r) for r in records if r["frames"] == budget},
-                   key=lambda k: (k[0], k[1] != "team", k[2] != "raw"))
-    for algo, credit, features in kinds:
-        mine = sorted((r for r in records if kind(r) == (algo, credit, features) and r["frames"] == budget),
-                      key=lambda r: r["seed"])
+    runs = [r for r in record["runs"].values() if r["frames"] == budget]
+    carried = [c for c in record["carried"].values() if c["frames"] == budget]
+    for algo, credit, features in sorted({kind(r) for r in runs + carried},
+                                         key=lambda k: (k[0], k[1] != "team", k[2] != "raw")):
+        mine = sorted((r for r in runs if kind(r) == (algo, credit, features)), key=lambda r: r["seed"])
         reward = "team reward" if credit == "team" else "each UAV on its own share of the reward"
         inputs = ("the observation as given (world frame)" if features == "raw" else
                   "swarmtrack's input features (body frame, target memory)")
         label = "".join([f"BenchMARL {algo.upper()} (its defaults, MLP", "" if credit == "team" else ", own share",
                          "" if features == "raw" else ", swarmtrack's features", ")"])
-        out.append(row(label, [r["seed"] for r in mine], [r["success_rate"] for r in mine],
-                       [r["tracked_targets"] for r in mine], [r["mean_return"] for r in mine],
-                       f"{budget:,} frames; {reward}, {inputs}; "
-                       f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
+        about = f"{budget:,} frames; {reward}, {inputs}; "
+        for c in carried:  # a carried row gives way once every one of its seeds has a run of its own
+            if kind(c) == (algo, credit, features) and not set(c["seeds"]) <= {r["seed"] for r in mine}:
+                out.append(row(label, c["seeds"], c["success"], [c["tracked_targets"]], [c["mean_return"]],
+                               about + f"{c['minutes']} min a run; carried from an earlier table as printed"))
+        if mine:
+            out.append(row(label, [r["seed"] for r in mine], [r["success_rate"] for r in mine],
+                           [r["tracked_targets"] for r in mine], [r["mean_return"] for r in mine],
+                           about + f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
     for label, variant in OURS:
         mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == str(budget)]
         out.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
@@ -134,9 +187,9 @@ def table() -> Path:
              "Made by `python scripts/benchmarl_compare.py table`. Every row is scored on the same 100 held-out "
              "3v3 episodes (seed 12345) with the policy's most likely action; a learned row is the mean over "
              "seeds, then each seed.", "", *header]
-    records = [json.loads(p.read_text()) for p in sorted(RUNS.glob("*/held_out.json"))]
+    record = updated_record()
     ablation = read_csv(RESULTS / "learning_ablation.csv")
-    learned = {budget: rows_at(budget, records, ablation) for budget in (300_000, FRAMES)}
+    learned = {budget: rows_at(budget, record, ablation) for budget in (300_000, FRAMES)}
     lines += [markdown(r) for rs in learned.values() for r in rs]
     grid = {r["algo"]: r for r in read_csv(RESULTS / "table5.csv") if r["scenario"] == "3v3"}
     for label, algo in PAPER:
@@ -149,18 +202,22 @@ def table() -> Path:
                       [float(heuristics[name]["tracked_targets"])], [float(heuristics[name]["mean_return"])],
                       "no training") for name in REFERENCES]
     lines += [markdown(r) for r in references]
-    if records:
-        first = records[0]
+    made = [(r["versions"], r["provenance"]["machine"]) for r in record["runs"].values()]
+    made += [(c["provenance"]["versions"], c["provenance"]["machine"]) for c in record["carried"].values()]
+    if made:
         commits = sorted({r["provenance"]["commit"][:7] + "-dirty" * r["provenance"]["commit"].endswith("-dirty")
-                          for r in records})
-        where = (f"BenchMARL runs: {', '.join(f'{k} {v}' for k, v in first['versions'].items())}; "
-                 f"swarmtrack commit{'s' * (len(commits) > 1)} {', '.join(commits)}; "
-                 f"{first['provenance']['machine']['cpu']}, {first['provenance']['machine']['cores']} cores, "
+                          for r in record["runs"].values()}
+                         | {k for c in record["carried"].values() for k in c["provenance"]["commits"]})
+        versions, machine = made[0]
+        if isinstance(machine, dict):
+            machine = f"{machine['cpu']}, {machine['cores']} cores"
+        where = (f"BenchMARL runs: {', '.join(f'{k} {v}' for k, v in versions.items())}; "
+                 f"swarmtrack commit{'s' * (len(commits) > 1)} {', '.join(commits)}; {machine}, "
                  "one torch thread a run")
     else:
         where = "No BenchMARL run has finished yet (`python scripts/benchmarl_compare.py train`)."
     lines += ["", where + "."]
-    dest = RESULTS / "benchmarl_compare.md"
+    dest = TABLE
     atomic_write_bytes(dest, ("\n".join(lines) + "\n").encode())
     # the README's short version: the budgets BenchMARL has reached, and the tracker
     readme = [markdown(r, notes=False) for budget, rs in learned.items()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -135,6 +136,82 @@ def test_benchmarl_reads_swarmtrack_learners_features_in_training_and_on_held_ou
     with pytest.raises(ValueError, match="features must be 'raw' or 'learner'"):
         example.Swarmtrack.TRACKING.get_task(config={"features": "sets"}).get_env_fun(
             num_envs=1, continuous_actions=False, seed=0, device="cpu")
+
+
+def test_a_stopped_benchmarl_run_resumes_from_its_newest_checkpoint_that_loads(tmp_path, capsys):
+    example = benchmarl_example()
+    quick = ["--frames-per-batch", "200", "--train-iters", "2", "--episode-limit", "10", "--eval-episodes", "2",
+             "--out", str(tmp_path)]
+    first = example.main(["--frames", "400", "--resume", *quick])  # nothing to resume yet: a fresh start
+    assert first["frames"] == 400 and first["resumed_at_frames"] == 0
+    (newest,) = tmp_path.glob("*/checkpoints/checkpoint_400.pt")
+    assert example.latest_checkpoint(tmp_path) == newest
+    again = example.main(["--frames", "800", "--resume", *quick])
+    assert again["frames"] == 800 and again["resumed_at_frames"] == 400 and again["train_s_before"] > 0
+    assert f"resuming from {newest} at 400 frames" in capsys.readouterr().out
+    frames = (newest.parents[1] / newest.parents[1].name / "scalars" / "counters_total_frames.csv").read_text()
+    assert [line.split(",")[1] for line in frames.split()] == ["200.0", "400.0", "600.0", "800.0"]  # one log
+    cut = newest.parent / "checkpoint_1000.pt"
+    cut.write_bytes(newest.read_bytes()[:100])  # a run killed while writing its next checkpoint
+    assert example.latest_checkpoint(tmp_path) == newest.parent / "checkpoint_800.pt"
+    assert "does not load" in capsys.readouterr().out
+
+
+def compare_script():
+    spec = importlib.util.spec_from_file_location("benchmarl_compare", EXAMPLES.parent / "scripts" /
+                                                  "benchmarl_compare.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+OLD_TABLE = """| policy | seeds | success | targets tracked (of 3) | return | notes |
+|---|---|---|---|---|---|
+| BenchMARL MAPPO (its defaults, MLP, own share, swarmtrack's features) | 0 1 | 0.400 (0.370 0.430) | 0.96 | \
+151.4 | 300,000 frames; each UAV on its own share of the reward, swarmtrack's input features (body frame, target \
+memory); 23 min a run |
+| BenchMARL QMIX (its defaults, MLP) | 0 | 0.000 | 0.00 | -57.4 | 300,000 frames; team reward, the observation \
+as given (world frame); 14 min a run |
+| tracker |  | 0.783 | 1.86 | 184.7 | no training |
+
+BenchMARL runs: benchmarl 1.5.2, torchrl 0.11.1; swarmtrack commits 06146a0-dirty, d7645e3; AMD EPYC, 2 cores, \
+one torch thread a run.
+"""  # a backslash at the end of a line continues it
+
+
+def test_the_benchmarl_table_outlives_its_run_folders(tmp_path, monkeypatch):
+    compare = compare_script()
+    for name, path in (("RUNS", tmp_path / "runs"), ("RECORD", tmp_path / "record.json"),
+                       ("TABLE", tmp_path / "table.md")):
+        monkeypatch.setattr(compare, name, path)
+    compare.TABLE.write_text(OLD_TABLE)
+    record = compare.updated_record()  # no record yet, no run folder: the old table's rows are carried
+    (mappo, qmix) = record["carried"].values()
+    assert (mappo["algo"], mappo["credit"], mappo["features"], mappo["frames"]) == ("mappo", "individual",
+                                                                                    "learner", 300_000)
+    assert mappo["seeds"] == [0, 1] and mappo["success"] == [0.370, 0.430] and mappo["mean_return"] == 151.4
+    assert (qmix["algo"], qmix["credit"], qmix["features"], qmix["minutes"]) == ("qmix", "team", "raw", 14)
+    assert qmix["provenance"]["commits"] == ["06146a0-dirty", "d7645e3"]
+
+    def finish(seed: int, success: float) -> None:
+        run = {"algo": "mappo", "seed": seed, "frames": 300_000, "credit": "individual", "features": "learner",
+               "success_rate": success, "tracked_targets": 1.0, "mean_return": 150.0, "wall_s": 600.0}
+        folder = compare.RUNS / compare.run_name("mappo", 300_000, "individual", "learner", seed)
+        folder.mkdir(parents=True)
+        (folder / "held_out.json").write_text(json.dumps(run))
+
+    def mappo_rows(record: dict) -> list[tuple[list[int], list[float]]]:
+        return [(r["seeds"], r["success"]) for r in compare.rows_at(300_000, record, [])
+                if r["label"].startswith("BenchMARL MAPPO")]
+
+    finish(0, 0.5)
+    record = compare.updated_record()
+    assert mappo_rows(record) == [([0, 1], [0.370, 0.430]), ([0], [0.5])]  # seed 1 has no run yet
+    finish(1, 0.6)
+    compare.updated_record()
+    for folder in compare.RUNS.iterdir():  # the run folders are lost: the record keeps their results
+        (folder / "held_out.json").unlink()
+    assert mappo_rows(compare.updated_record()) == [([0, 1], [0.5, 0.6])]  # the carried row gave way
 
 
 def test_rllib_ppo_trains_repeats_with_its_seed_and_renders(capsys):

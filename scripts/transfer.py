@@ -24,7 +24,8 @@ episodes per minibatch; ``mappo_<size>_seed<k>``; ``mappo_<size>_nocollision_see
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
 policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
 its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
-are gone, and a folder trained further is evaluated again.
+are gone, and a folder trained further is evaluated again. The page also holds Table 5's 5v5 and 10v10 rows for
+the four learners trained on the size (finished runs only), beside the paper's numbers.
 """
 
 from __future__ import annotations
@@ -332,6 +333,7 @@ def write_sizes(record: dict[str, dict]) -> None:
             lines.append("| reachability bound | " + " | ".join(f"{bounds[s]:.2f}" if s in bounds else "–"
                                                               for s in SIZES) + " |")
         lines.append("")
+    lines += table5_at_size(record)
     lines += ["Checkpoints evaluated (env steps):", ""]
     for label, by_size in rows.items():
         for size in SIZES:
@@ -342,6 +344,53 @@ def write_sizes(record: dict[str, dict]) -> None:
     print(f"wrote {RESULTS / 'transfer_sizes.md'}")
     write_figure({label: {s: v for s, v in by_size.items() if v} for label, by_size in rows.items()},
                  RESULTS / "transfer_sizes.png", "Zero-shot, fine-tuned and size-specific policies")
+
+
+# Table 5's learners -> the size-specific rows that train them, in the order they are shown (each is one
+# setting of today's defaults, or that with one flag); a learner with none is shown as not run
+TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10),
+                   "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_NO_COLLISION), "masac": (), "maddpg": ()}
+TABLE5_SEEDS = 5  # the paper's protocol
+
+
+def table5_at_size(record: dict[str, dict]) -> list[str]:
+    """Table 5's 5v5 and 10v10 rows for the learners trained on the size: finished seeds only, the mean
+    with its percentile-bootstrap interval, beside the paper's numbers and the bound."""
+    from swarmtrack.experiments.results import PAPER_TABLE5
+    from swarmtrack.experiments.stats import bootstrap_ci
+
+    lines = ["Table 5 on 5v5 and 10v10, each learner trained on the size (finished runs only; the paper's "
+             f"protocol is {TABLE5_SEEDS} seeds of 1,005,000 steps; the interval is the percentile bootstrap over "
+             "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
+             "a 10v10 FMASAC run is 75 to 200 minutes of a quiet core here (`docs/speed.md`), and runs are ranked "
+             "FMASAC and MAPPO first, then the rest. `results/REPORT.md` has the same table for the paper's "
+             "settings.", "",
+             "| scenario | learner | setting | seeds | success [95% CI] | paper | targets tracked | paper | return | "
+             "paper | bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for size in SIZES[1:]:
+        bound = next((r["bound"] for r in record.values() if r["label"] == "oracle" and r["scenario"] == size), None)
+        shown_bound = "–" if bound is None else f"{bound:.2f}"
+        for learner, labels in TABLE5_LEARNERS.items():
+            paper_return, paper_std, paper_targets, paper_success = PAPER_TABLE5[size][learner]
+            paper = (f"{paper_success:.3f}", f"{paper_targets}", f"{paper_return} ± {paper_std}")
+            done = {label: sorted((r for r in record.values() if r["label"] == label and r["scenario"] == size
+                                   and r["steps"] >= r["budget"]), key=lambda r: r["seed"]) for label in labels}
+            done = {label: results for label, results in done.items() if results}
+            if not done:
+                lines.append(f"| {size} | {learner} | – | 0 of {TABLE5_SEEDS} | not run | {paper[0]} | | {paper[1]} "
+                             f"| | {paper[2]} | {shown_bound} |")
+            for label, results in done.items():
+                success = [r["success"] for r in results]
+                low, high = bootstrap_ci(success)
+                interval = "" if len(success) < 2 else f" [{low:.3f}, {high:.3f}]"
+                setting = label.split(" trained on the size", 1)[1].strip()
+                setting = setting[1:-1] if setting.startswith("(") else setting  # "(defaults)" -> "defaults"
+                seeds = " ".join(str(r["seed"]) for r in results)
+                lines.append(f"| {size} | {learner} | {setting} | {len(results)} of {TABLE5_SEEDS} ({seeds}) | "
+                             f"{np.mean(success):.3f}{interval} | {paper[0]} | "
+                             f"{np.mean([r['targets'] for r in results]):.2f} | {paper[1]} | "
+                             f"{np.mean([r['return'] for r in results]):.1f} | {paper[2]} | {shown_bound} |")
+    return [*lines, ""]
 
 
 def cell(results: list[dict] | None, key: str, digits: int) -> str:

@@ -4,7 +4,7 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
     python scripts/transfer.py            # evaluates what is missing (cached), writes the table and figure
     python scripts/transfer.py finetune   # first fine-tunes each finished 3v3 FMASAC run on 5v5 and 10v10
     python scripts/transfer.py sizes      # zero-shot, fine-tuned and size-specific policies on 3v3, 5v5, 10v10
-    python scripts/transfer.py export     # the median 10v10 run without the collision penalty -> pretrained/
+    python scripts/transfer.py export     # the median 10v10 seed without the collision penalty -> pretrained/
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
@@ -260,8 +260,9 @@ EXPORT = (FMASAC_NO_COLLISION_B10, "10v10", "fmasac_10v10_nocollision")
 
 
 def export() -> int:
-    """The median seed on disk (by held-out success in the record) of the EXPORT row, at its latest
-    checkpoint, as a pretrained folder, checked on new episodes and listed in pretrained/README.md."""
+    """The median seed (by held-out success in the record, over the EXPORT row's finished seeds) at its final
+    checkpoint, as a pretrained folder, checked on new episodes and listed in pretrained/README.md. Its run
+    folder must still be on disk, holding the checkpoint the record scored."""
     from swarmtrack.eval import EVAL_SEED
     from swarmtrack.eval.evaluate import evaluate
     from swarmtrack.experiments.pretrained import check_policy, export_policy, write_index
@@ -270,17 +271,23 @@ def export() -> int:
 
     label, size, name = EXPORT
     record = json.loads(SIZES_RECORD.read_text()) if SIZES_RECORD.exists() else {}
-    ranked = []
-    for lab, folder, sz in size_policies():
-        ckpt = latest_checkpoint(folder)
-        entry = record.get(record_key(folder, size), {})
-        if (lab, sz) == (label, size) and ckpt is not None and entry.get("sha256") == checkpoint_digest(ckpt):
-            ranked.append((entry["success"], entry["seed"], folder, ckpt))
+    ranked = sorted((r for r in record.values()
+                     if r["label"] == label and r["scenario"] == size and r["steps"] >= r["budget"]),
+                    key=lambda r: (r["success"], r["seed"]))
     if not ranked:
-        print(f"no run of {label!r} on {size} is on disk and in the record: run `sizes` first", file=sys.stderr)
+        print(f"no finished run of {label!r} on {size} is in the record: run `sizes` first", file=sys.stderr)
         return 2
-    ranked.sort()
-    _, seed, folder, ckpt = ranked[(len(ranked) - 1) // 2]  # the lower median for an even count
+    chosen = ranked[(len(ranked) - 1) // 2]  # the lower median for an even count
+    seed, folder, exported = chosen["seed"], ROOT / chosen["run"], latest_checkpoint(PRETRAINED / name)
+    if exported is not None and checkpoint_digest(exported) == chosen["sha256"]:
+        print(f"pretrained/{name} already holds the median seed (seed {seed}, of {len(ranked)} seeds)")
+        return 0
+    ckpt = latest_checkpoint(folder) if (folder / "config.yaml").exists() else None
+    if ckpt is None or checkpoint_digest(ckpt) != chosen["sha256"]:
+        print(f"the median seed of {label!r} on {size} (seed {seed}, success {chosen['success']:.3f}, of "
+              f"{len(ranked)} seeds) is no longer on disk as the record scored it ({chosen['run']}): nothing exported",
+              file=sys.stderr)
+        return 2
     spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
     # on the run's own environment, as every pretrained folder: `--scenario 10v10` gives the standard reward's return
     held_out = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,
@@ -291,7 +298,7 @@ def export() -> int:
     write_index(PRETRAINED, [{**check_policy(out), "settings": settings, "seeds_in_row": len(ranked),
                               "env_steps": checkpoint_steps(ckpt), "state": "finished",
                               "row": "results/transfer_sizes.md"}])
-    print(f"exported {folder.name} (seed {seed}, the median of {len(ranked)} on disk) -> {out}")
+    print(f"exported {folder.name} (seed {seed}, the median of {len(ranked)} seeds) -> {out}")
     return 0
 
 

@@ -1,6 +1,6 @@
 algo: fmasac
 scenario: 10v10
-seed: 2
+seed: 4
 env_overrides:
   safe_distance: 1
 env:
@@ -64,10 +64,10 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 63e8e0e8c10c188713d91991be4227a41bd3bdea
+  commit: f04e659803d669a091bcaf5db7d5ac736b700c52
   python: 3.11.7
   numpy: 2.4.6
   machine:
-    platform: Linux-6.18.44-fc-v2836-x86_64-with-glibc2.36
+    platform: Linux-6.18.44-fc-v4990-x86_64-with-glibc2.36
     cpu: AMD EPYC
     cores: 2

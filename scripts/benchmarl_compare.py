@@ -51,6 +51,7 @@ PAPER = (("swarmtrack FMASAC, paper's settings", "fmasac"), ("swarmtrack MAPPO, 
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 # FMASAC is in the README's results table above this one; the team-reward MAPPO row is in the .md file
 README_LEAVES_OUT = (OURS[0][0], OURS[2][0])
+README_SEEDS = 3  # the README shows a budget once a BenchMARL row has this many seeds there (the md shows all)
 
 
 def example():
@@ -219,13 +220,12 @@ def table() -> Path:
     lines += ["", where + "."]
     dest = TABLE
     atomic_write_bytes(dest, ("\n".join(lines) + "\n").encode())
-    # the README's short version: the budgets BenchMARL has reached, and the tracker
-    readme = [markdown(r, notes=False) for budget, rs in learned.items()
-              if any(r["label"].startswith("BenchMARL") for r in rs) for r in rs if r["label"] not in README_LEAVES_OUT]
-    if readme:
-        budgets = " and ".join(f"{b:,}" for b, rs in learned.items() if any(r["label"].startswith("BenchMARL")
-                                                                           for r in rs))
-        block = "\n".join([f"3v3 at {budgets} steps, the same 100 held-out episodes (made by "
+    # the README's short version: the largest budget at which a BenchMARL row has its seeds, and the tracker
+    reached = [b for b, rs in learned.items()
+               if any(r["label"].startswith("BenchMARL") and len(r["seeds"]) >= README_SEEDS for r in rs)]
+    if reached:
+        readme = [markdown(r, notes=False) for r in learned[max(reached)] if r["label"] not in README_LEAVES_OUT]
+        block = "\n".join([f"3v3 at {max(reached):,} steps, the same 100 held-out episodes (made by "
                            "`python scripts/benchmarl_compare.py table`; versions, commit, machine and more rows in "
                            "[results/benchmarl_compare.md](results/benchmarl_compare.md)):", "",
                            header[0].rsplit(" notes |", 1)[0], "|---|---|---|---|---|", *readme,

@@ -78,8 +78,9 @@ def train(algos: list[str], seeds: list[int], frames: int, credit: str, features
             start = time.perf_counter()
             result = task.main(["--algo", algo, "--seed", str(seed), "--frames", str(frames), "--out", str(out),
                                 "--credit", credit, "--features", features, "--resume", *extra])
-            record = {"algo": algo, "seed": seed, "frames": frames, "credit": credit, "features": features,
-                      "extra": extra, **result,
+            # "frames" is the budget asked for, as in the folder's name; BenchMARL collects whole batches past it
+            record = {"algo": algo, "seed": seed, "credit": credit, "features": features, "extra": extra, **result,
+                      "frames": frames, "frames_collected": result["frames"],
                       "wall_s": time.perf_counter() - start + result["train_s_before"],
                       "versions": {k: version(k) for k in ("benchmarl", "torchrl", "tensordict", "torch")},
                       "provenance": made_by}
@@ -114,6 +115,14 @@ def carried_rows(table: str) -> dict[str, dict]:
     return carried
 
 
+def with_budget(name: str, run: dict) -> dict:
+    """A run's result with "frames" the budget it was asked for (the number in its folder's name): results
+    written before "frames_collected" existed hold the frames BenchMARL collected there instead."""
+    if "frames_collected" in run:
+        return run
+    return {**run, "frames": int(name.split("_")[2]), "frames_collected": run["frames"]}
+
+
 def updated_record() -> dict:
     """``RECORD`` with every finished run on disk added (a run folder's own file wins over the record)."""
     from swarmtrack.io import atomic_write_json
@@ -122,7 +131,8 @@ def updated_record() -> dict:
         record = json.loads(RECORD.read_text())
     else:
         record = {"runs": {}, "carried": carried_rows(TABLE.read_text()) if TABLE.exists() else {}}
-    on_disk = {p.parent.name: json.loads(p.read_text()) for p in sorted(RUNS.glob("*/held_out.json"))}
+    on_disk = {p.parent.name: with_budget(p.parent.name, json.loads(p.read_text()))
+               for p in sorted(RUNS.glob("*/held_out.json"))}
     if any(record["runs"].get(name) != run for name, run in on_disk.items()) or not RECORD.exists():
         record["runs"].update(on_disk)
         atomic_write_json(RECORD, {"runs": dict(sorted(record["runs"].items())), "carried": record["carried"]})

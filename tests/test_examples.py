@@ -193,8 +193,8 @@ def test_the_benchmarl_table_outlives_its_run_folders(tmp_path, monkeypatch):
     assert (qmix["algo"], qmix["credit"], qmix["features"], qmix["minutes"]) == ("qmix", "team", "raw", 14)
     assert qmix["provenance"]["commits"] == ["06146a0-dirty", "d7645e3"]
 
-    def finish(seed: int, success: float) -> None:
-        run = {"algo": "mappo", "seed": seed, "frames": 300_000, "credit": "individual", "features": "learner",
+    def finish(seed: int, success: float, frames: dict) -> None:
+        run = {"algo": "mappo", "seed": seed, **frames, "credit": "individual", "features": "learner",
                "success_rate": success, "tracked_targets": 1.0, "mean_return": 150.0, "wall_s": 600.0}
         folder = compare.RUNS / compare.run_name("mappo", 300_000, "individual", "learner", seed)
         folder.mkdir(parents=True)
@@ -204,10 +204,12 @@ def test_the_benchmarl_table_outlives_its_run_folders(tmp_path, monkeypatch):
         return [(r["seeds"], r["success"]) for r in compare.rows_at(300_000, record, [])
                 if r["label"].startswith("BenchMARL MAPPO")]
 
-    finish(0, 0.5)
+    finish(0, 0.5, {"frames": 300_000, "frames_collected": 306_000})
     record = compare.updated_record()
     assert mappo_rows(record) == [([0, 1], [0.370, 0.430]), ([0], [0.5])]  # seed 1 has no run yet
-    finish(1, 0.6)
+    finish(1, 0.6, {"frames": 306_000})  # written before frames_collected: the frames BenchMARL collected
+    assert compare.updated_record()["runs"][compare.run_name("mappo", 300_000, "individual", "learner", 1)][
+        "frames"] == 300_000  # the budget, from the folder's name
     compare.updated_record()
     for folder in compare.RUNS.iterdir():  # the run folders are lost: the record keeps their results
         (folder / "held_out.json").unlink()

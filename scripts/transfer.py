@@ -340,7 +340,7 @@ def write_sizes(record: dict[str, dict]) -> None:
             lines.append("| reachability bound | " + " | ".join(f"{bounds[s]:.2f}" if s in bounds else "–"
                                                               for s in SIZES) + " |")
         lines.append("")
-    lines += table5_at_size(record)
+    lines += table5_at_size(record, bounds)
     lines += ["Checkpoints evaluated (env steps):", ""]
     for label, by_size in rows.items():
         for size in SIZES:
@@ -360,7 +360,7 @@ TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_NO_COLLIS
 TABLE5_SEEDS = 5  # the paper's protocol
 
 
-def table5_at_size(record: dict[str, dict]) -> list[str]:
+def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[str]:
     """Table 5's 5v5 and 10v10 rows for the learners trained on the size: finished seeds only, the mean
     with its percentile-bootstrap interval, beside the paper's numbers and the bound."""
     from swarmtrack.experiments.results import PAPER_TABLE5
@@ -375,8 +375,7 @@ def table5_at_size(record: dict[str, dict]) -> list[str]:
              "| scenario | learner | setting | seeds | success [95% CI] | paper | targets tracked | paper | return | "
              "paper | bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for size in SIZES[1:]:
-        bound = next((r["bound"] for r in record.values() if r["label"] == "oracle" and r["scenario"] == size), None)
-        shown_bound = "–" if bound is None else f"{bound:.2f}"
+        shown_bound = f"{bounds[size]:.2f}" if size in bounds else "–"
         for learner, labels in TABLE5_LEARNERS.items():
             paper_return, paper_std, paper_targets, paper_success = PAPER_TABLE5[size][learner]
             paper = (f"{paper_success:.3f}", f"{paper_targets}", f"{paper_return} ± {paper_std}")

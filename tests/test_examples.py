@@ -90,7 +90,7 @@ def test_benchmarl_task_can_train_each_uav_on_its_own_share():
             task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")
 
 
-@pytest.mark.parametrize(("algo", "route"), [("mappo", "batched"), ("qmix", "pettingzoo")])
+@pytest.mark.parametrize(("algo", "route"), [("mappo", "batched"), ("qmix", "pettingzoo"), ("masac", "batched")])
 def test_benchmarl_trains_and_is_scored_on_held_out_episodes(tmp_path, capsys, algo, route):
     example = benchmarl_example()
     result = example.main(["--algo", algo, "--route", route, "--frames", "400", "--frames-per-batch", "200",

@@ -210,7 +210,6 @@ def test_the_benchmarl_table_outlives_its_run_folders(tmp_path, monkeypatch):
     finish(1, 0.6, {"frames": 306_000})  # written before frames_collected: the frames BenchMARL collected
     assert compare.updated_record()["runs"][compare.run_name("mappo", 300_000, "individual", "learner", 1)][
         "frames"] == 300_000  # the budget, from the folder's name
-    compare.updated_record()
     for folder in compare.RUNS.iterdir():  # the run folders are lost: the record keeps their results
         (folder / "held_out.json").unlink()
     assert mappo_rows(compare.updated_record()) == [([0, 1], [0.5, 0.6])]  # the carried row gave way

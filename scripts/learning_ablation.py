@@ -27,6 +27,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = ROOT / "runs" / "ablation"
+RECORD = ROOT / "results" / "learning_ablation.json"  # every run's held-out numbers, kept in the repository
 SCENARIO = "3v3"
 SEEDS = (0, 1, 2, 3, 4)  # the table shows whichever of these each variant has run
 MILESTONES = (300_000, 1_005_000)
@@ -259,6 +260,102 @@ def minutes(folder: Path) -> float | None:
     return float(rows[-1]["wall_time"]) / 60 if rows else None
 
 
+def measured(name: str, seed: int) -> dict | None:
+    """A run folder's entry of the record: its settings, training minutes, steps and held-out milestones."""
+    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
+
+    folder = run_dir(name, seed)
+    if not (folder / "config.yaml").exists():
+        return None
+    algo = VARIANTS[name][0]
+    latest = latest_checkpoint(folder)
+    changed = ", ".join(f"{k}={v}" for k, v in differences_from_paper(algo, folder).items())
+    milestones = {}
+    for m in MILESTONES:
+        ckpt = checkpoint_at(folder, m)
+        if ckpt is not None:
+            milestones[str(m)] = {"checkpoint": ckpt.name, **heldout(folder, ckpt)}
+    return {"algo": algo, "changed": changed or "none", "minutes": minutes(folder),
+            "steps": checkpoint_steps(latest) if latest else 0, "milestones": milestones}
+
+
+def carried_runs(table_md: str, table_csv: str) -> dict[str, dict[str, dict]]:
+    """The record's entries for a table written before ``RECORD`` began: each seed's held-out numbers from the
+    CSV (full precision); its settings, minutes (the row's mean) and state from the table, as printed."""
+    import csv
+    import io
+
+    held = {}
+    for r in csv.DictReader(io.StringIO(table_csv)):
+        held.setdefault((r["variant"], r["seed"]), {})[r["milestone"]] = {
+            "checkpoint": r["checkpoint"], "success": float(r["success"]), "return": float(r["return"]),
+            "tracked_targets": float(r["tracked_targets"])}
+    carried: dict[str, dict[str, dict]] = {}
+    for line in table_md.split("\n\nThe paper's settings")[0].splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+        name = cells[0].removesuffix(" **(defaults)**")
+        if name not in VARIANTS:
+            continue
+        seeds, _, state = cells[2].partition(" (")
+        stopped = {w.split()[1]: int(w.split()[-1].rstrip("k")) * 1000 for w in state.rstrip(")").split(", ") if w}
+        for seed in seeds.split():
+            carried.setdefault(name, {})[seed] = {
+                "algo": VARIANTS[name][0], "changed": cells[1], "minutes": float(cells[-1]) if cells[-1] else None,
+                "steps": stopped.get(seed, VARIANTS[name][1]), "milestones": held.get((name, seed), {}),
+                "carried": "as printed in results/learning_ablation.md"}
+    return carried
+
+
+def updated_record() -> dict:
+    """``RECORD`` with every run folder on disk measured again (a folder wins over the record), so that the
+    table outlives the folders; a folder trained again is evaluated afresh (``heldout`` checks its hash)."""
+    from swarmtrack.io import atomic_write_json
+
+    if RECORD.exists():
+        record = json.loads(RECORD.read_text())
+    else:
+        md, csv_path = ROOT / "results" / "learning_ablation.md", ROOT / "results" / "learning_ablation.csv"
+        record = {"runs": carried_runs(md.read_text(), csv_path.read_text()) if md.exists() and csv_path.exists()
+                  else {}}
+    for name in VARIANTS:
+        for seed in SEEDS:
+            run = measured(name, seed)
+            if run is not None:
+                record["runs"].setdefault(name, {})[str(seed)] = run
+    ordered = {n: dict(sorted(record["runs"][n].items(), key=lambda kv: int(kv[0])))
+               for n in VARIANTS if n in record["runs"]}
+    atomic_write_json(RECORD, {"runs": ordered})
+    return {"runs": ordered}
+
+
+def variant_rows(record: dict) -> tuple[list[str], list[dict], dict[str, dict[int, list[dict]]]]:
+    """The table's variant rows, the CSV's rows and each row's held-out results per milestone, from the record."""
+    lines, csv_rows, summary = [], [], {}
+    for name, (algo, steps, _settings) in VARIANTS.items():
+        runs = record["runs"].get(name)
+        if not runs:
+            continue
+        cells = {m: [] for m in MILESTONES}
+        for seed, run in runs.items():
+            for m in MILESTONES:
+                if str(m) in run["milestones"]:
+                    r = run["milestones"][str(m)]
+                    cells[m].append({**r, "seed": int(seed)})
+                    csv_rows.append({"variant": name, "algo": algo, "seed": int(seed), "milestone": m, **r})
+        summary[name] = cells
+        where = [f"seed {s} {'training' if training_now(name, int(s)) else 'stopped'} at {run['steps'] // 1000}k"
+                 for s, run in runs.items() if run["steps"] < steps]
+        state = f" ({', '.join(where)})" if where else ""
+        done = [run["minutes"] for run in runs.values() if run["minutes"] is not None]
+        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS + BASELINE_ROWS else name
+        lines.append(f"| {label} | {next(iter(runs.values()))['changed']} | {' '.join(runs)}{state} | "
+                     f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
+                     f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "
+                     f"{fmt(cells[1_005_000], 'tracked_targets', 2)} | "
+                     + (f"{np.mean(done):.1f} |" if done else " |"))
+    return lines, csv_rows, summary
+
+
 def table() -> None:
     from swarmtrack.env import make_config
     from swarmtrack.eval import EVAL_SEED, run_episodes
@@ -266,52 +363,24 @@ def table() -> None:
 
     check_defaults()
     cfg = make_config(SCENARIO)
+    record = updated_record()
+    rows, csv_rows, summary = variant_rows(record)
+    carried = sorted({n for n, runs in record["runs"].items() for run in runs.values() if run.get("carried")})
     lines = ["# Learning ablation, 3v3", "",
              "Made by `python scripts/learning_ablation.py table` from the run folders of "
-             "`python scripts/learning_ablation.py train`. Success rate and mean return on the same 100 held-out "
+             "`python scripts/learning_ablation.py train`, kept in `results/learning_ablation.json` so that "
+             "the table outlives the folders. Success rate and mean return on the same 100 held-out "
              f"greedy episodes (seed {EVAL_SEED}), per seed and mean over seeds, and the distinct targets "
              "tracked. The FMASAC rows down to '+ SER relabelled' add one change at a time to the paper's "
              "settings; each row named '+ SER relabelled, ...' adds one more change to that row; the MAPPO rows "
              "likewise. The rows marked (defaults) are today's defaults. A blank cell: that milestone was not "
-             "run. Minutes are under load (two to eight runs side by side on 2 cores), not a speed.", "",
+             "run. Minutes are under load (two to eight runs side by side on 2 cores), not a speed."
+             + (f" {len(carried)} rows' folders were gone before the record began: their per-seed numbers come "
+                "from the CSV of the table before it, their settings, minutes and state from that table, as "
+                "printed." if carried else ""), "",
              "| variant | settings that differ from the paper's | seeds | success at 300k | success at 1M | "
              "return at 300k | return at 1M | targets tracked at 1M (of 3) | train min/run |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    csv_rows = []
-    summary: dict[str, dict[int, list[dict]]] = {}
-    for name, (algo, _steps, _settings) in VARIANTS.items():
-        cells = {m: [] for m in MILESTONES}
-        seeds, mins = [], []
-        for seed in SEEDS:
-            folder = run_dir(name, seed)
-            if not (folder / "config.yaml").exists():
-                continue
-            seeds.append(seed)
-            mins.append(minutes(folder))
-            for m in MILESTONES:
-                ckpt = checkpoint_at(folder, m)
-                if ckpt is not None:
-                    r = heldout(folder, ckpt)
-                    cells[m].append({**r, "seed": seed})
-                    csv_rows.append({"variant": name, "algo": algo, "seed": seed, "milestone": m,
-                                     "checkpoint": ckpt.name, **r})
-        if not seeds:
-            continue
-        summary[name] = cells
-        changed = ", ".join(f"{k}={v}" for k, v in differences_from_paper(algo, run_dir(name, seeds[0])).items())
-        done = [x for x in mins if x is not None]
-        from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
-
-        short = [(s, latest_checkpoint(run_dir(name, s))) for s in seeds if not finished(name, s)]
-        where = [f"seed {s} {'training' if training_now(name, s) else 'stopped'} at "
-                 f"{checkpoint_steps(c) // 1000 if c else 0}k" for s, c in short]
-        state = f" ({', '.join(where)})" if where else ""
-        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS + BASELINE_ROWS else name
-        lines.append(f"| {label} | {changed or 'none'} | {' '.join(map(str, seeds))}{state} | "
-                     f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
-                     f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "
-                     f"{fmt(cells[1_005_000], 'tracked_targets', 2)} | "
-                     + (f"{np.mean(done):.1f} |" if done else " |"))
+             "|---|---|---|---|---|---|---|---|---|", *rows]
     lines += ["", "The paper's settings at the full budget, from the reproduction grid's runs "
               "(`results/grid/3v3_<algo>_seed<N>/eval.json`: the same 100 held-out episodes; trained before "
               "the defaults changed, so with the paper's settings, now `<algo>-paper`):", "",

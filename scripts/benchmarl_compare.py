@@ -46,7 +46,8 @@ FRAMES = 1_005_000  # the paper's budget, as for swarmtrack's runs
 OURS = (("swarmtrack FMASAC, defaults", "+ individual credit, target memory, sets"),
         ("swarmtrack MAPPO, defaults", "mappo defaults + target memory, sets"),
         ("swarmtrack MAPPO, team reward, body frame, fixed slots, no memory", "mappo + body, 64 episodes/rollout"),
-        ("swarmtrack MAPPO, own share, body frame, target memory, fixed slots", "mappo defaults + target memory"))
+        ("swarmtrack MAPPO, own share, body frame, target memory, fixed slots", "mappo defaults + target memory"),
+        ("swarmtrack MASAC, defaults", "masac defaults"))
 PAPER = (("swarmtrack FMASAC, paper's settings", "fmasac"), ("swarmtrack MAPPO, paper's settings", "mappo"))
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 # FMASAC is in the README's results table above this one; the team-reward MAPPO row is in the .md file
@@ -184,9 +185,10 @@ def rows_at(budget: int, record: dict, ablation: list[dict[str, str]]) -> list[d
                            about + f"{np.mean([r['wall_s'] for r in mine]) / 60:.0f} min a run"))
     for label, variant in OURS:
         mine = [r for r in ablation if r["variant"] == variant and r["milestone"] == str(budget)]
-        out.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
-                       [float(r["tracked_targets"]) for r in mine], [float(r["return"]) for r in mine],
-                       f"{budget:,} steps (results/learning_ablation.csv)"))
+        if mine:  # a row not run to this budget is left out
+            out.append(row(label, [int(r["seed"]) for r in mine], [float(r["success"]) for r in mine],
+                           [float(r["tracked_targets"]) for r in mine], [float(r["return"]) for r in mine],
+                           f"{budget:,} steps (results/learning_ablation.csv)"))
     return out
 
 

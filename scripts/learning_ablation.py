@@ -322,8 +322,9 @@ def updated_record() -> dict:
             run = measured(name, seed)
             if run is not None:
                 record["runs"].setdefault(name, {})[str(seed)] = run
-    ordered = {n: dict(sorted(record["runs"][n].items(), key=lambda kv: int(kv[0])))
-               for n in VARIANTS if n in record["runs"]}
+    names = [n for n in VARIANTS if n in record["runs"]] + sorted(set(record["runs"]) - set(VARIANTS))
+    # a variant renamed or dropped from VARIANTS keeps its measurements, at the end; the table shows VARIANTS
+    ordered = {n: dict(sorted(record["runs"][n].items(), key=lambda kv: int(kv[0]))) for n in names}
     atomic_write_json(RECORD, {"runs": ordered})
     return {"runs": ordered}
 

@@ -83,3 +83,6 @@ def test_a_run_folder_replaces_its_carried_entry_and_its_numbers_stay_once_the_f
                         "**200** (200) | **1.80** (1.80) | 40.0 |")
     on_disk.clear()  # the folders are lost: the record keeps what was measured in them
     assert ablation.variant_rows(ablation.updated_record())[0] == rows
+    monkeypatch.delitem(ablation.VARIANTS, "masac defaults")  # a row dropped from the script: not shown, kept
+    assert ablation.variant_rows(ablation.updated_record())[0] == rows[:-1]
+    assert json.loads(ablation.RECORD.read_text())["runs"]["masac defaults"]["0"] == fresh

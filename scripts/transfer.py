@@ -8,8 +8,10 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
-policy's most likely action), and writes ``results/transfer.md`` and ``results/transfer.png``. Results are
-cached in ``runs/transfer/`` by run, checkpoint and scenario; nothing in the outputs is typed by hand.
+policy's most likely action), and writes ``results/transfer.md`` and ``results/transfer.png``. Every evaluation
+is kept in ``results/transfer.json`` with the SHA-256 of its checkpoint, so the table is re-made from that record
+once the run folders are gone, and a folder trained further is evaluated again; nothing in the outputs is typed
+by hand. (The rows evaluated before the record began are carried into it from the table, as it printed them.)
 
 ``finetune`` starts, or resumes, a run per finished 3v3 FMASAC set run and larger size in
 ``runs/finetune/`` (``swarmtrack train --init-from``: the 3v3 actor, critics and temperature, a fresh
@@ -39,7 +41,6 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 ABLATION = ROOT / "runs" / "ablation"
-CACHE = ROOT / "runs" / "transfer"
 FINETUNE = ROOT / "runs" / "finetune"
 FINETUNE_STEPS = 100_500  # a tenth of the paper's 1,005,000
 FINETUNE_SCENARIOS = ("5v5", "10v10")
@@ -120,16 +121,138 @@ def score(make, scenario: str, overrides: dict) -> dict:
             "return": float(m.returns.mean()), "bound": float(m.reachability_bound)}
 
 
-def evaluate(policy_name: str, make, scenario: str, overrides: dict) -> dict:
-    """Cached {success, targets, return, bound} of one policy on one scenario."""
-    key = "".join(c if c.isalnum() else "-" for c in f"{policy_name}_{scenario}_{sorted(overrides.items())}")
-    path = CACHE / f"{key}.json"
-    if path.exists():
-        return json.loads(path.read_text())
-    result = score(make, scenario, overrides)
-    CACHE.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(result))
-    return result
+class EvaluationRecord:
+    """A committed record of held-out evaluations, key -> entry (what was evaluated, and its scores), so that
+    the tables made from it outlive the run folders. An entry is measured again only when the checkpoint it
+    names has changed (its SHA-256: a folder trained further); references, which have none, are measured once.
+    ``carried`` gives the entries of a record that does not exist yet (rows measured before it began)."""
+
+    def __init__(self, path: Path, carried=None):
+        self.path = path
+        self.entries: dict[str, dict] = (json.loads(path.read_text()) if path.exists()
+                                         else dict(carried()) if carried else {})
+
+    def measure(self, key: str, entry: dict, make, scenario: str, overrides: dict) -> dict:
+        """The record's entry for key, measuring ``make(cfg)`` on the scenario (and saving) if it lacks one for
+        this checkpoint."""
+        old = self.entries.get(key)
+        if old is not None and old.get("sha256") == entry.get("sha256"):
+            return old
+        self.entries[key] = {**entry, **score(make, scenario, overrides)}
+        self.save()
+        print(f"evaluated {key}: success {self.entries[key]['success']:.3f}", file=sys.stderr)
+        return self.entries[key]
+
+    def save(self) -> None:
+        from swarmtrack.io import atomic_write_json
+
+        atomic_write_json(self.path, dict(sorted(self.entries.items())))
+
+
+def run_entry(folder: Path, label: str) -> dict:
+    """What an entry records of a run folder's latest checkpoint: the row, the run, its seed and steps, and
+    the checkpoint's SHA-256."""
+    from swarmtrack.train import RunSpec
+    from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
+
+    ckpt, spec = latest_checkpoint(folder), RunSpec.load(folder)
+    return {"label": label, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed,
+            "steps": checkpoint_steps(ckpt), "budget": spec.train.total_steps, "sha256": checkpoint_digest(ckpt)}
+
+
+def trained_policy(folder: Path):
+    """cfg -> the run folder's policy at its latest checkpoint, acting on cfg's environment."""
+    from swarmtrack.train import load_trained_policy
+    from swarmtrack.train.checkpoint import latest_checkpoint
+
+    ckpt = latest_checkpoint(folder)
+    return lambda cfg: load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
+
+
+def reference_policy(name: str):
+    from swarmtrack.policies import make_policy
+
+    return lambda cfg: make_policy(name, cfg, seed=0)
+
+
+TRANSFER_RECORD = RESULTS / "transfer.json"
+CARRIED = "as printed in results/transfer.md before the record began (success to 3 decimals, targets to 2)"
+
+
+def carried_transfer(table: Path) -> dict[str, dict]:
+    """The learned cells of a transfer.md made before the record began, as entries: each seed's success and
+    targets as printed, the seeds numbered in their folders' order (0 up: learning_ablation.json has the
+    same 3v3 numbers under those seeds) and their steps from the page's list. The one fine-tuned cell came
+    from seed 0, the first that ``finetune`` runs. References are not carried: they are measured again."""
+    if not table.exists():
+        return {}
+    text = table.read_text()
+    steps = {label: [int(x.replace(",", "")) for x in line.split(" at ", 1)[1].removesuffix(" steps.").split(", ")]
+             for line in text.splitlines() for label in SET_ROWS.values() if line.startswith(f"- {label}: ")}
+    folders = {label: prefix for prefix, label in SET_ROWS.items()}
+    tables = [block for block in text.split("\n\n") if block.startswith("| scenario |")]
+    values: dict[tuple[str, str], dict[str, list[float]]] = {}
+    for block, key in zip(tables, ("success", "targets"), strict=True):
+        header, _, *body = block.splitlines()
+        labels = [c.strip() for c in header.strip("|").split("|")]
+        for line in body:
+            cells = dict(zip(labels, (c.strip() for c in line.strip("|").split("|")), strict=True))
+            for label in (*folders, FINETUNED):
+                if cells.get(label, "–") != "–":
+                    mean, _, seeds = cells[label].partition(" (")
+                    values.setdefault((label, cells["scenario"]), {})[key] = [
+                        float(v) for v in (seeds.rstrip(")").split() if seeds else [mean])]
+    entries = {}
+    for (label, scenario), cell_values in values.items():
+        for seed, (success, targets) in enumerate(zip(cell_values["success"], cell_values["targets"], strict=True)):
+            if label == FINETUNED:
+                run = f"runs/finetune/{next(iter(SET_ROWS))}_seed{seed}_to_{scenario}"
+                entry = {"label": label, "run": run, "seed": seed}
+            else:
+                run = f"runs/ablation/{folders[label]}_seed{seed}"
+                entry = {"label": label, "run": run, "seed": seed, "steps": steps[label][seed]}
+            entries[f"{run} on {scenario}"] = {**entry, "scenario": scenario, "success": success,
+                                               "targets": targets, "carried": CARRIED}
+    return entries
+
+
+def zero_shot() -> int:
+    """Evaluate what the record lacks, then write results/transfer.md and .png from the record."""
+    record = EvaluationRecord(TRANSFER_RECORD, carried=lambda: carried_transfer(RESULTS / "transfer.md"))
+    fmasac_sets = next(iter(SET_ROWS.values()))
+    for label, folders in learned_runs().items():
+        for folder in folders:
+            entry = run_entry(folder, label)
+            for scen_label, (scenario, overrides) in SCENARIOS.items():
+                record.measure(f"{entry['run']} on {scen_label}", {**entry, "scenario": scen_label},
+                               trained_policy(folder), scenario, overrides)
+            for scenario in FINETUNE_SCENARIOS:  # the fine-tuned twin on its own size, once finished
+                tuned = finetune_dir(folder, scenario)
+                if label == fmasac_sets and finished(tuned):
+                    tuned_entry = run_entry(tuned, FINETUNED)
+                    record.measure(f"{tuned_entry['run']} on {scenario}", {**tuned_entry, "scenario": scenario},
+                                   trained_policy(tuned), scenario, {})
+    for ref in REFERENCES:
+        for scen_label, (scenario, overrides) in SCENARIOS.items():
+            record.measure(f"{ref} on {scen_label}", {"label": ref, "scenario": scen_label}, reference_policy(ref),
+                           scenario, overrides)
+    rows, steps = transfer_rows(record.entries)
+    write_table(rows, steps)
+    write_figure(rows)
+    return 0
+
+
+def transfer_rows(entries: dict[str, dict]) -> tuple[dict[str, dict[str, list[dict]]], dict[str, list[int]]]:
+    """(label -> scenario -> its seeds' entries, in seed order; label -> each seed's steps) from the record,
+    the columns in the table's order: FMASAC, its fine-tuned twins, MAPPO, then the references."""
+    labels = [*list(SET_ROWS.values())[:1], FINETUNED, *list(SET_ROWS.values())[1:], *REFERENCES]
+    rows = {label: {scen: sorted((e for e in entries.values() if e["label"] == label and e["scenario"] == scen),
+                                 key=lambda e: e.get("seed", 0)) for scen in SCENARIOS} for label in labels}
+    rows = {label: {scen: found for scen, found in by.items() if found} for label, by in rows.items()}
+    rows = {label: by for label, by in rows.items() if by}
+    steps = {label: [e["steps"] for e in by[next(iter(SCENARIOS))]] for label, by in rows.items()
+             if label in SET_ROWS.values() and next(iter(SCENARIOS)) in by}
+    return rows, steps
 
 
 def main() -> int:
@@ -143,37 +266,8 @@ def main() -> int:
     elif sys.argv[1:]:
         print("usage: python scripts/transfer.py [finetune | sizes | export]", file=sys.stderr)
         return 2
-    from swarmtrack.policies import make_policy
-    from swarmtrack.train import load_trained_policy
-    from swarmtrack.train.checkpoint import checkpoint_steps, latest_checkpoint
-
     torch.set_num_threads(1)
-    rows: dict[str, dict[str, list[dict]]] = {}
-    steps: dict[str, list[int]] = {}
-    for label, folders in learned_runs().items():
-        for folder in folders:
-            ckpt = latest_checkpoint(folder)
-            steps.setdefault(label, []).append(checkpoint_steps(ckpt))
-            name = f"{folder.name}@{ckpt.name}"
-            for scen_label, (scenario, overrides) in SCENARIOS.items():
-                def make(cfg, folder=folder, ckpt=ckpt):
-                    return load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
-                rows.setdefault(label, {}).setdefault(scen_label, []).append(evaluate(name, make, scenario, overrides))
-            print(f"evaluated {name}", file=sys.stderr)
-            for scenario in FINETUNE_SCENARIOS:  # the fine-tuned twin on its own size, once finished
-                tuned = finetune_dir(folder, scenario)
-                if finished(tuned) and label == next(iter(SET_ROWS.values())):
-                    last = latest_checkpoint(tuned)
-                    policy = load_trained_policy(tuned, deterministic=True, checkpoint=last)[1]
-                    result = evaluate(f"{tuned.name}@{last.name}", lambda cfg, p=policy: p, scenario, {})
-                    rows.setdefault(FINETUNED, {}).setdefault(scenario, []).append(result)
-    for ref in REFERENCES:
-        for scen_label, (scenario, overrides) in SCENARIOS.items():
-            rows.setdefault(ref, {})[scen_label] = [evaluate(ref, lambda cfg, r=ref: make_policy(r, cfg, seed=0),
-                                                             scenario, overrides)]
-    write_table(rows, steps)
-    write_figure(rows)
-    return 0
+    return zero_shot()
 
 
 SIZES = ("3v3", "5v5", "10v10")
@@ -223,35 +317,17 @@ def size_policies() -> list[tuple[str, Path, str]]:
 
 def sizes() -> int:
     """Evaluate what the record lacks (or holds for another checkpoint), then write the sizes table."""
-    from swarmtrack.io import atomic_write_json
-    from swarmtrack.policies import make_policy
-    from swarmtrack.train import RunSpec, load_trained_policy
-    from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
+    from swarmtrack.train.checkpoint import latest_checkpoint
 
-    record = json.loads(SIZES_RECORD.read_text()) if SIZES_RECORD.exists() else {}
-
-    def measure(key: str, entry: dict, make) -> None:
-        if key in record and record[key].get("sha256") == entry.get("sha256"):  # references have none
-            return
-        record[key] = {**entry, **score(make, entry["scenario"], {})}
-        atomic_write_json(SIZES_RECORD, dict(sorted(record.items())))
-        print(f"evaluated {key}: success {record[key]['success']:.3f}", file=sys.stderr)
-
+    record = EvaluationRecord(SIZES_RECORD)
     for label, folder, size in size_policies():
-        ckpt = latest_checkpoint(folder)
-        if ckpt is None:
-            continue
-        spec = RunSpec.load(folder)
-        entry = {"label": label, "scenario": size, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed,
-                 "steps": checkpoint_steps(ckpt), "budget": spec.train.total_steps,
-                 "sha256": checkpoint_digest(ckpt)}
-        measure(record_key(folder, size), entry,
-                lambda cfg, f=folder, c=ckpt: load_trained_policy(f, deterministic=True, checkpoint=c, env=cfg)[1])
+        if latest_checkpoint(folder) is not None:
+            record.measure(record_key(folder, size), {**run_entry(folder, label), "scenario": size},
+                           trained_policy(folder), size, {})
     for ref in REFERENCES:
         for size in SIZES:
-            measure(record_key(ref, size), {"label": ref, "scenario": size},
-                    lambda cfg, r=ref: make_policy(r, cfg, seed=0))
-    write_sizes(record)
+            record.measure(record_key(ref, size), {"label": ref, "scenario": size}, reference_policy(ref), size, {})
+    write_sizes(record.entries)
     return 0
 
 
@@ -408,6 +484,8 @@ def cell(results: list[dict] | None, key: str, digits: int) -> str:
 
 
 def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[int]]) -> None:
+    from swarmtrack.io import atomic_write_bytes
+
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SCENARIOS}
     lines = ["# Zero-shot transfer across swarm sizes", "",
              "Made by `python scripts/transfer.py`. Success rate (and distinct targets tracked) on the same 100 "
@@ -436,7 +514,7 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
                   f"{FINETUNE_STEPS:,} steps on each of {', '.join(FINETUNE_SCENARIOS)} from each 3v3 FMASAC run)."]
     lines += ["", "Size-specific and fine-tuned policies on 5v5 and 10v10, beside the exported 3v3 policy: "
               "`results/transfer_sizes.md` (`python scripts/transfer.py sizes`).", ""]
-    (RESULTS / "transfer.md").write_text("\n".join(lines))
+    atomic_write_bytes(RESULTS / "transfer.md", "\n".join(lines).encode())
     print(f"wrote {RESULTS / 'transfer.md'}")
 
 

@@ -1,0 +1,120 @@
+"""scripts/transfer.py and scripts/robustness.py keep every evaluation in a committed record, so that their
+tables outlive the run folders: each committed table is what its record makes, a table made before its
+record began is carried into one cell for cell, and a run folder's evaluation replaces a carried one."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+
+
+def load_script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # robustness.py imports transfer by name
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture()
+def scripts(tmp_path, monkeypatch):
+    """transfer and robustness writing into tmp_path/results, with no run folder on disk and a fake score."""
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))
+    transfer = load_script("transfer")
+    robustness = load_script("robustness")
+    results = tmp_path / "results"
+    results.mkdir()
+    scored = []
+
+    def fake_score(make, scenario, overrides):
+        scored.append((scenario, overrides))
+        return {"success": 0.25, "targets": 1.5, "return": 10.0, "bound": 1.0}
+
+    for module in (transfer, robustness):
+        monkeypatch.setattr(module, "RESULTS", results)
+    monkeypatch.setattr(transfer, "ROOT", tmp_path)
+    monkeypatch.setattr(transfer, "ABLATION", tmp_path / "runs" / "ablation")
+    monkeypatch.setattr(transfer, "FINETUNE", tmp_path / "runs" / "finetune")
+    monkeypatch.setattr(transfer, "TRANSFER_RECORD", results / "transfer.json")
+    monkeypatch.setattr(transfer, "score", fake_score)
+    monkeypatch.setattr(robustness, "RECORD", results / "robustness.json")
+    monkeypatch.setattr(transfer, "write_figure", lambda *args, **kwargs: None)  # pictures are not compared
+    monkeypatch.setattr(robustness, "write_figure", lambda table: None)
+    return transfer, robustness, results, scored
+
+
+def test_each_committed_table_is_what_its_committed_record_makes(scripts):
+    transfer, robustness, results, _ = scripts
+    rows, steps = transfer.transfer_rows(json.loads((RESULTS / "transfer.json").read_text()))
+    transfer.write_table(rows, steps)
+    assert (results / "transfer.md").read_text() == (RESULTS / "transfer.md").read_text()
+    robustness.write_table(robustness.robustness_rows(json.loads((RESULTS / "robustness.json").read_text())))
+    assert (results / "robustness.md").read_text() == (RESULTS / "robustness.md").read_text()
+    transfer.write_sizes(json.loads((RESULTS / "transfer_sizes.json").read_text()))
+    assert (results / "transfer_sizes.md").read_text() == (RESULTS / "transfer_sizes.md").read_text()
+
+
+def test_a_table_made_before_its_record_is_carried_cell_for_cell(scripts):
+    """Carried from the committed tables, the learned rows rebuild them exactly (the references are measured
+    again, here by the fake score, so their columns differ)."""
+    transfer, robustness, results, scored = scripts
+    for name in ("transfer.md", "robustness.md"):
+        (results / name).write_text((RESULTS / name).read_text())
+    assert transfer.zero_shot() == 0
+    assert robustness.main() == 0
+    assert scored and all(len(results.joinpath(n).read_text()) > 0 for n in ("transfer.json", "robustness.json"))
+    carried = json.loads((results / "transfer.json").read_text())
+    learned = [e for e in carried.values() if e["label"] not in transfer.REFERENCES]
+    assert learned and all("carried" in e for e in learned)
+    assert {e["seed"] for e in learned if e["label"] == next(iter(transfer.SET_ROWS.values()))} == {0, 1, 2, 3, 4}
+
+    fmasac, mappo = transfer.SET_ROWS.values()
+    for label in (fmasac, transfer.FINETUNED, mappo):
+        assert columns(results / "transfer.md", label) == columns(RESULTS / "transfer.md", label)
+    for label in robustness.LEARNED:
+        assert rows(results / "robustness.md", label) == rows(RESULTS / "robustness.md", label)
+
+
+def tables(page: Path) -> list[list[list[str]]]:
+    """Every markdown table of a page, as rows of cells (header first, the |---| line left out)."""
+    blocks = [b for b in page.read_text().split("\n\n") if b.startswith("| ")]
+    return [[[c.strip() for c in line.strip("|").split("|")] for line in b.splitlines() if not line.startswith("|---")]
+            for b in blocks]
+
+
+def columns(page: Path, label: str) -> list[list[str]]:
+    """The column under a header, in each table of the page that has one."""
+    return [[row[t[0].index(label)] for row in t[1:]] for t in tables(page) if label in t[0]]
+
+
+def rows(page: Path, label: str) -> list[list[str]]:
+    return [row for t in tables(page) for row in t[1:] if row[0] == label]
+
+
+def test_a_run_folder_replaces_its_carried_entry_and_its_numbers_stay_once_the_folder_is_gone(scripts, monkeypatch):
+    transfer, _, results, _ = scripts
+    (results / "transfer.md").write_text((RESULTS / "transfer.md").read_text())
+    label = next(iter(transfer.SET_ROWS.values()))
+    folder = transfer.ABLATION / f"{next(iter(transfer.SET_ROWS))}_seed0"
+    entry = {"label": label, "run": f"runs/ablation/{folder.name}", "seed": 0, "steps": 1_005_600,
+             "budget": 1_005_000, "sha256": "f" * 64}
+    monkeypatch.setattr(transfer, "learned_runs", lambda: {label: [folder]})
+    monkeypatch.setattr(transfer, "run_entry", lambda f, lab: dict(entry))
+    monkeypatch.setattr(transfer, "trained_policy", lambda f: (lambda cfg: None))
+    transfer.zero_shot()
+    record = json.loads((results / "transfer.json").read_text())
+    measured = record[f"runs/ablation/{folder.name} on 3v3"]
+    assert "carried" not in measured and measured["success"] == 0.25 and measured["sha256"] == "f" * 64
+    assert "carried" in record[f"runs/ablation/{folder.name[:-1]}1 on 3v3"]  # the other seeds stay carried
+
+    monkeypatch.setattr(transfer, "learned_runs", dict)  # the folder is gone
+    transfer.zero_shot()
+    again = json.loads((results / "transfer.json").read_text())
+    assert again[f"runs/ablation/{folder.name} on 3v3"] == measured
+    first_row = next(line for line in (results / "transfer.md").read_text().splitlines() if line.startswith("| 3v3 |"))
+    assert "(0.250 0.833 0.853 0.850 0.850)" in first_row

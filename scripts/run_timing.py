@@ -8,7 +8,10 @@
 Times the run's own code (a rollout of 8 episodes, one update on a minibatch of 32 episodes, one
 32-episode validation, one checkpoint) with one torch thread, after a warm-up, and multiplies each
 by how often a full 1,005,600-step run calls it (`--set` settings included, e.g. the minibatch size and
-updates per episode). Nothing else should run meanwhile.
+updates per episode). It also splits one update into its phases (``update_parts_s``), and times the GRU
+forward and backward over the update's sequences twice against once over twice as many (``gru_s``): the
+two cost the same when arithmetic, not per-step overhead, sets the GRU's time, and then running two
+networks' sequences as one batch would save nothing. Nothing else should run meanwhile.
 """
 
 from __future__ import annotations
@@ -30,6 +33,35 @@ def timed(call, repeats: int) -> float:
     for _ in range(repeats):
         call()
     return (time.perf_counter() - start) / repeats
+
+
+def update_parts(learner, batch, repeats: int) -> dict[str, float]:
+    """Seconds per call of each phase of one FMASAC update, in the order ``update`` runs them: the network
+    inputs (featurisation), the TD(lambda) targets (target actor and critic over T+1 steps, no gradient),
+    the critic's step and the actor's step (each a forward and a backward through an encoder and a GRU)."""
+    x = learner.inputs(batch)
+    G = learner.soft_targets(x, batch)
+    q, w = learner.critic_step(x, batch, G)[3:]
+    return {"inputs": timed(lambda: learner.inputs(batch), repeats),
+            "targets": timed(lambda: learner.soft_targets(x, batch), repeats),
+            "critic_step": timed(lambda: learner.critic_step(x, batch, G), repeats),
+            "actor_step": timed(lambda: learner.actor_step(x, q, w), repeats)}
+
+
+def gru_scaling(hidden: int, rows: int, steps: int, repeats: int) -> dict[str, float]:
+    """Seconds of a GRU's forward and backward over `rows` sequences of `steps`, done twice, against once
+    over 2 * rows sequences."""
+    import torch
+
+    gru = torch.nn.GRU(hidden, hidden)
+    one, two = torch.randn(steps, rows, hidden), torch.randn(steps, 2 * rows, hidden)
+
+    def twice() -> None:
+        for _ in range(2):
+            gru(one)[0].sum().backward()
+
+    return {f"2 x {rows} sequences": timed(twice, repeats),
+            f"1 x {2 * rows} sequences": timed(lambda: gru(two)[0].sum().backward(), repeats)}
 
 
 def main() -> None:
@@ -68,6 +100,8 @@ def main() -> None:
     run.env_steps = run.episodes * cfg.episode_limit
     timed(update, 3)
     per["update"] = timed(update, 30)
+    parts_of_update = update_parts(run.learner, run.buffer.sample(tc.batch_size, run.rng, 0.5), 20)
+    gru = gru_scaling(run.learner.cfg.hidden_dim, tc.batch_size * cfg.n_uavs, cfg.episode_limit + 1, 20)
     run.evaluate_and_log()
     per["validation"] = timed(run.evaluate_and_log, 3)
     per["checkpoint"] = timed(run.checkpoint, 2)
@@ -81,7 +115,8 @@ def main() -> None:
     parts = {k: counts[k] * per[k] for k in per}
     total = sum(parts.values())
     result = {"scenario": args.scenario, "settings": settings, "per_call_s": per, "calls": counts,
-              "parts_s": parts, "total_s": total, "total_min": total / 60,
+              "parts_s": parts, "total_s": total, "total_min": total / 60, "update_parts_s": parts_of_update,
+              "gru_s": gru,
               "provenance": provenance()}
     dest = args.out or ROOT / "results" / ("run_timing.json" if args.scenario == "3v3" else
                                            f"run_timing_{args.scenario}.json")

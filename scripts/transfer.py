@@ -23,6 +23,8 @@ zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_
 runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b10_seed<k>``, the same with 10
 episodes per minibatch; ``mappo_<size>_seed<k>``; ``mappo_<size>_nocollision_seed<k>``, trained with
 ``safe_distance=1``; each at its latest checkpoint, however far it got; every one evaluated on the standard size),
+the 5v5 policy trained without the penalty (seed 2) unchanged on 3v3 and 10v10 and fine-tuned from it on 10v10
+(``runs/finetune/fmasac_5v5_nocollision_seed2_to_10v10_nocollision_300k_seed<k>``),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
 policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
 its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
@@ -276,6 +278,12 @@ PRETRAINED = ROOT / "pretrained"
 ZERO_SHOT = "FMASAC trained on 3v3 (seed 3), zero-shot"
 FINE_TUNED = f"FMASAC trained on 3v3 (seed 3), then {FINETUNE_STEPS // 1000}k steps on the size"
 FINE_TUNED_NO_COLLISION = f"{FINE_TUNED} without the collision penalty"
+# the 5v5 policy trained without the collision penalty, as a start for 10v10: unchanged, and fine-tuned for
+# 300k steps (three in ten of a run) with the same flag, 10 episodes per minibatch and no SER
+FROM_5V5 = "runs/sizes/fmasac_5v5_nocollision_seed2"
+ZERO_SHOT_5V5 = "FMASAC trained on 5v5 without the collision penalty (seed 2), zero-shot"
+FINE_TUNED_5V5 = ("FMASAC trained on 5v5 without the collision penalty (seed 2), then 300k steps on the size "
+                  "without it (batch_size=10)")
 SIZE_SPECIFIC = "FMASAC trained on the size (defaults)"
 SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
 # 10 episodes of 10v10 are about the 96 UAV-episodes of a 3v3 minibatch of 32, at a third of the update's cost
@@ -308,6 +316,10 @@ def size_policies() -> list[tuple[str, Path, str]]:
         found += [(FINE_TUNED, p, size) for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_seed*"))]
         found += [(FINE_TUNED_NO_COLLISION, p, size)
                   for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_nocollision_seed*"))]
+        if size != "5v5":
+            found.append((ZERO_SHOT_5V5, ROOT / FROM_5V5, size))
+        found += [(FINE_TUNED_5V5, p, size)
+                  for p in sorted(FINETUNE.glob(f"{Path(FROM_5V5).name}_to_{size}_nocollision_300k_seed*"))]
         for label, pattern in SIZE_RUNS.items():
             found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":
@@ -382,7 +394,8 @@ def write_sizes(record: dict[str, dict]) -> None:
     """results/transfer_sizes.md and .png from the record: one column per size, one row per kind of policy."""
     from swarmtrack.io import atomic_write_bytes
 
-    labels = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, SIZE_SPECIFIC_PAPER, *REFERENCES]
+    labels = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, ZERO_SHOT_5V5, FINE_TUNED_5V5,
+              SIZE_SPECIFIC_PAPER, *REFERENCES]
     rows = {label: {size: [r for r in record.values() if r["label"] == label and r["scenario"] == size]
                     for size in SIZES} for label in labels}
     rows = {label: by_size for label, by_size in rows.items() if any(by_size.values())}
@@ -404,7 +417,9 @@ def write_sizes(record: dict[str, dict]) -> None:
              "(steps below, each run's own: a run short of its budget had not finished it); `batch_size=10` trains on "
              "10 episodes per minibatch instead of 32; \"without the collision penalty\" trains with `safe_distance=1` "
              "(the pair penalty only within 1 m; SER's reference distance moves with it) and is evaluated, like every "
-             "row, on the standard size. "
+             "row, on the standard size. The 5v5 policy trained without the penalty (seed 2) is also shown unchanged "
+             "on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
+             "`batch_size=10 safe_distance=1 use_ser=false`). "
              "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SIZES} if "oracle" in rows else {}
     for title, key, digits in (("Success rate", "success", 3), ("Distinct targets tracked (of m)", "targets", 2),

@@ -44,7 +44,7 @@ def scripts(tmp_path, monkeypatch):
     monkeypatch.setattr(transfer, "score", fake_score)
     monkeypatch.setattr(robustness, "RECORD", results / "robustness.json")
     monkeypatch.setattr(transfer, "write_figure", lambda *args, **kwargs: None)  # pictures are not compared
-    monkeypatch.setattr(robustness, "write_figure", lambda table: None)
+    monkeypatch.setattr(robustness, "write_figure", lambda table, scenario: None)
     return transfer, robustness, results, scored
 
 
@@ -53,16 +53,19 @@ def test_each_committed_table_is_what_its_committed_record_makes(scripts):
     rows, steps = transfer.transfer_rows(json.loads((RESULTS / "transfer.json").read_text()))
     transfer.write_table(rows, steps)
     assert (results / "transfer.md").read_text() == (RESULTS / "transfer.md").read_text()
-    robustness.write_table(robustness.robustness_rows(json.loads((RESULTS / "robustness.json").read_text())))
+    entries = json.loads((RESULTS / "robustness.json").read_text())
+    robustness.write_table({scenario: robustness.robustness_rows(entries, scenario) for scenario in robustness.FAILED})
     assert (results / "robustness.md").read_text() == (RESULTS / "robustness.md").read_text()
     transfer.write_sizes(json.loads((RESULTS / "transfer_sizes.json").read_text()))
     assert (results / "transfer_sizes.md").read_text() == (RESULTS / "transfer_sizes.md").read_text()
 
 
-def test_a_table_made_before_its_record_is_carried_cell_for_cell(scripts):
+def test_a_table_made_before_its_record_is_carried_cell_for_cell(scripts, monkeypatch):
     """Carried from the committed tables, the learned rows rebuild them exactly (the references are measured
-    again, here by the fake score, so their columns differ)."""
+    again, here by the fake score, so their columns differ; the 10v10 rows, which began with the record,
+    are left out)."""
     transfer, robustness, results, scored = scripts
+    monkeypatch.setattr(robustness, "LEARNED_10V10", {})
     for name in ("transfer.md", "robustness.md"):
         (results / name).write_text((RESULTS / name).read_text())
     assert transfer.zero_shot() == 0

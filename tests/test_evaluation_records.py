@@ -121,3 +121,13 @@ def test_a_run_folder_replaces_its_carried_entry_and_its_numbers_stay_once_the_f
     assert again[f"runs/ablation/{folder.name} on 3v3"] == measured
     first_row = next(line for line in (results / "transfer.md").read_text().splitlines() if line.startswith("| 3v3 |"))
     assert "(0.250 0.833 0.853 0.850 0.850)" in first_row
+
+
+def test_a_third_of_the_swarm_fails_in_the_failure_sweep(scripts):
+    _, robustness, _, _ = scripts
+    assert robustness.overrides("10v10", "failure_step", 25) == {"failure_step": 25, "failed_uavs": 3}
+    assert robustness.overrides("10v10", "failure_step", -1) == {"failure_step": -1}  # never: nobody fails
+    assert robustness.overrides("3v3", "failure_step", 0) == {"failure_step": 0}  # failed_uavs' default, 1
+    assert robustness.overrides("10v10", "message_loss", 0.5) == {"message_loss": 0.5}
+    assert robustness.title("failure_step", "10v10") == "UAVs 8-10 fail at step"
+    assert robustness.title("failure_step", "3v3") == "UAV 3 fails at step"

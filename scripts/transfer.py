@@ -213,7 +213,7 @@ def carried_transfer(table: Path) -> dict[str, dict]:
             else:
                 run = f"runs/ablation/{folders[label]}_seed{seed}"
                 entry = {"label": label, "run": run, "seed": seed, "steps": steps[label][seed]}
-            entries[f"{run} on {scenario}"] = {**entry, "scenario": scenario, "success": success,
+            entries[record_key(run, scenario)] = {**entry, "scenario": scenario, "success": success,
                                                "targets": targets, "carried": CARRIED}
     return entries
 
@@ -226,17 +226,17 @@ def zero_shot() -> int:
         for folder in folders:
             entry = run_entry(folder, label)
             for scen_label, (scenario, overrides) in SCENARIOS.items():
-                record.measure(f"{entry['run']} on {scen_label}", {**entry, "scenario": scen_label},
+                record.measure(record_key(folder, scen_label), {**entry, "scenario": scen_label},
                                trained_policy(folder), scenario, overrides)
             for scenario in FINETUNE_SCENARIOS:  # the fine-tuned twin on its own size, once finished
                 tuned = finetune_dir(folder, scenario)
                 if label == fmasac_sets and finished(tuned):
                     tuned_entry = run_entry(tuned, FINETUNED)
-                    record.measure(f"{tuned_entry['run']} on {scenario}", {**tuned_entry, "scenario": scenario},
+                    record.measure(record_key(tuned, scenario), {**tuned_entry, "scenario": scenario},
                                    trained_policy(tuned), scenario, {})
     for ref in REFERENCES:
         for scen_label, (scenario, overrides) in SCENARIOS.items():
-            record.measure(f"{ref} on {scen_label}", {"label": ref, "scenario": scen_label}, reference_policy(ref),
+            record.measure(record_key(ref, scen_label), {"label": ref, "scenario": scen_label}, reference_policy(ref),
                            scenario, overrides)
     rows, steps = transfer_rows(record.entries)
     write_table(rows, steps)

@@ -126,10 +126,10 @@ def with_budget(name: str, run: dict) -> dict:
 
 def updated_record() -> dict:
     """``RECORD`` with every finished run on disk added (a run folder's own file wins over the record)."""
-    from swarmtrack.io import atomic_write_json
+    from swarmtrack.io import atomic_write_json, read_json
 
     if RECORD.exists():
-        record = json.loads(RECORD.read_text())
+        record = read_json(RECORD)
     else:
         record = {"runs": {}, "carried": carried_rows(TABLE.read_text()) if TABLE.exists() else {}}
     on_disk = {p.parent.name: with_budget(p.parent.name, json.loads(p.read_text()))
@@ -270,4 +270,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT / "src"))
-    main()
+    from swarmtrack.errors import exit_status
+
+    sys.exit(exit_status(main, "benchmarl_compare.py"))

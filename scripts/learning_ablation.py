@@ -309,10 +309,10 @@ def carried_runs(table_md: str, table_csv: str) -> dict[str, dict[str, dict]]:
 def updated_record() -> dict:
     """``RECORD`` with every run folder on disk measured again (a folder wins over the record), so that the
     table outlives the folders; a folder trained again is evaluated afresh (``heldout`` checks its hash)."""
-    from swarmtrack.io import atomic_write_json
+    from swarmtrack.io import atomic_write_json, read_json
 
     if RECORD.exists():
-        record = json.loads(RECORD.read_text())
+        record = read_json(RECORD)
     else:
         md, csv_path = ROOT / "results" / "learning_ablation.md", ROOT / "results" / "learning_ablation.csv"
         record = {"runs": carried_runs(md.read_text(), csv_path.read_text()) if md.exists() and csv_path.exists()
@@ -533,4 +533,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from swarmtrack.errors import exit_status
+
+    sys.exit(exit_status(main, "learning_ablation.py"))

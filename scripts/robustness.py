@@ -200,4 +200,6 @@ def write_figure(table, scenario: str) -> None:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-    sys.exit(main())
+    from swarmtrack.errors import exit_status
+
+    sys.exit(exit_status(main, "robustness.py"))

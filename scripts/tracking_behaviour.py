@@ -19,7 +19,6 @@ run folders.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -150,13 +149,13 @@ def sizes() -> None:
     import transfer
 
     from swarmtrack.env import make_config
-    from swarmtrack.io import atomic_write_json
+    from swarmtrack.io import atomic_write_json, read_json
     from swarmtrack.policies import make_policy
     from swarmtrack.train import RunSpec, load_trained_policy
     from swarmtrack.train.checkpoint import checkpoint_digest, latest_checkpoint
 
     if SIZES_RECORD.exists():
-        record = json.loads(SIZES_RECORD.read_text())
+        record = read_json(SIZES_RECORD)
     else:
         record = carried_entries(SIZES_TABLE.read_text()) if SIZES_TABLE.exists() else {}
 
@@ -239,4 +238,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from swarmtrack.errors import exit_status
+
+    sys.exit(exit_status(main, "tracking_behaviour.py"))

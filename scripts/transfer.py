@@ -22,7 +22,8 @@ zero-shot policies.
 zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_seed<k>``), the size-specific
 runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b10_seed<k>``, the same with 10
 episodes per minibatch; ``mappo_<size>_seed<k>``; ``mappo_<size>_nocollision_seed<k>``, trained with
-``safe_distance=1``; each at its latest checkpoint, however far it got; every one evaluated on the standard size),
+``safe_distance=1``; ``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its latest
+checkpoint, however far it got; every one evaluated on the standard size),
 the 5v5 policy trained without the penalty (seed 2) unchanged on 3v3 and 10v10 and fine-tuned from it on 10v10
 (``runs/finetune/fmasac_5v5_nocollision_seed2_to_10v10_nocollision_300k_seed<k>``),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
@@ -34,7 +35,6 @@ the four learners trained on the size (finished runs only), beside the paper's n
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -131,8 +131,9 @@ class EvaluationRecord:
 
     def __init__(self, path: Path, carried=None):
         self.path = path
-        self.entries: dict[str, dict] = (json.loads(path.read_text()) if path.exists()
-                                         else dict(carried()) if carried else {})
+        from swarmtrack.io import read_json
+
+        self.entries: dict[str, dict] = (read_json(path) if path.exists() else dict(carried()) if carried else {})
 
     def measure(self, key: str, entry: dict, make, scenario: str, overrides: dict) -> dict:
         """The record's entry for key, measuring ``make(cfg)`` on the scenario (and saving) if it lacks one for
@@ -295,12 +296,19 @@ FMASAC_NO_COLLISION = "FMASAC trained on the size without the collision penalty"
 FMASAC_NO_COLLISION_B10 = f"{FMASAC_NO_COLLISION} (batch_size=10)"
 # the same with one update every other episode: half the updates, the biggest part of a 10v10 run's time
 FMASAC_NO_COLLISION_B10_HALF = f"{FMASAC_NO_COLLISION} (batch_size=10, updates_per_episode=0.5)"
+# trained with the pair penalty acting within 200 m (d_o) or 100 m instead of 400 m: pairs may share a target if
+# they keep that far apart
+FMASAC_SAFE200 = "FMASAC trained on the size with the pair penalty within 200 m"
+MAPPO_SAFE200 = "MAPPO trained on the size with the pair penalty within 200 m"
+MAPPO_SAFE100 = "MAPPO trained on the size with the pair penalty within 100 m"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
              FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",
              FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*",
              FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
-             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*"}
+             FMASAC_SAFE200: "fmasac_SIZE_safe200_seed*",
+             MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*",
+             MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*"}
 
 
 def record_key(policy: Path | str, size: str) -> str:
@@ -354,11 +362,12 @@ def export() -> int:
     from swarmtrack.eval import EVAL_SEED
     from swarmtrack.eval.evaluate import evaluate
     from swarmtrack.experiments.pretrained import check_policy, export_policy, write_index
+    from swarmtrack.io import read_json
     from swarmtrack.train import RunSpec, load_trained_policy
     from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
 
     label, size, name = EXPORT
-    record = json.loads(SIZES_RECORD.read_text()) if SIZES_RECORD.exists() else {}
+    record = read_json(SIZES_RECORD) if SIZES_RECORD.exists() else {}
     ranked = sorted((r for r in record.values()
                      if r["label"] == label and r["scenario"] == size and r["steps"] >= r["budget"]),
                     key=lambda r: (r["success"], r["seed"]))
@@ -446,8 +455,10 @@ def write_sizes(record: dict[str, dict]) -> None:
 
 # Table 5's learners -> the size-specific rows that train them, in the order they are shown (each is one
 # setting of today's defaults, or that with one flag); a learner with none is shown as not run
-TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10),
-                   "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_NO_COLLISION), "masac": (), "maddpg": ()}
+TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_NO_COLLISION,
+                              FMASAC_NO_COLLISION_B10),
+                   "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_SAFE200, MAPPO_SAFE100, MAPPO_NO_COLLISION),
+                   "masac": (), "maddpg": ()}
 TABLE5_SEEDS = 5  # the paper's protocol
 
 
@@ -563,4 +574,6 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
 
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT / "src"))
-    sys.exit(main())
+    from swarmtrack.errors import exit_status
+
+    sys.exit(exit_status(main, "transfer.py"))

@@ -131,3 +131,16 @@ def test_a_third_of_the_swarm_fails_in_the_failure_sweep(scripts):
     assert robustness.overrides("10v10", "message_loss", 0.5) == {"message_loss": 0.5}
     assert robustness.title("failure_step", "10v10") == "UAVs 8-10 fail at step"
     assert robustness.title("failure_step", "3v3") == "UAV 3 fails at step"
+
+
+def test_a_record_cut_short_is_one_line_and_status_2_and_is_left_as_it_was(scripts, monkeypatch, capsys):
+    transfer, robustness, results, scored = scripts
+    cut = (RESULTS / "robustness.json").read_text()[:500]
+    (results / "robustness.json").write_text(cut)
+    monkeypatch.setattr(sys, "argv", ["robustness.py"])
+    from swarmtrack.errors import exit_status
+
+    assert exit_status(robustness.main, "robustness.py") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "robustness.json is not valid JSON" in err and "line " in err
+    assert (results / "robustness.json").read_text() == cut and not scored

@@ -8,6 +8,19 @@ machine's: a full disk is an ``OSError``), and the command line lets its traceba
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
+
 
 class SwarmtrackError(ValueError):
     """Bad input, named in one line."""
+
+
+def exit_status(main: Callable[[], int | None], prog: str) -> int:
+    """Run a script's ``main`` as the command line runs a verb: bad input is one line naming it and status 2;
+    any other exception is a bug and keeps its traceback."""
+    try:
+        return main() or 0
+    except SwarmtrackError as exc:
+        print(f"{prog}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2

@@ -94,6 +94,16 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
     return atomic_write_bytes(path, (json.dumps(obj, indent=1, allow_nan=True) + "\n").encode())
 
 
+def read_json(path: str | os.PathLike) -> Any:
+    """The JSON document at ``path``; a file that does not parse (cut short, hand-edited) is bad input, named
+    with where it breaks, not a traceback."""
+    try:
+        return json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise SwarmtrackError(f"{path} is not valid JSON ({exc.msg}, line {exc.lineno} column {exc.colno}); "
+                              "restore it (git checkout) or move it aside") from None
+
+
 def git_commit() -> str | None:
     """The commit of the source tree this package runs from (with '-dirty' if modified), if known."""
     here = Path(__file__).resolve().parent

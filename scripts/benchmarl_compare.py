@@ -29,6 +29,7 @@ import argparse
 import csv
 import importlib
 import json
+import re
 import sys
 import time
 from importlib.metadata import version
@@ -121,7 +122,13 @@ def with_budget(name: str, run: dict) -> dict:
     written before "frames_collected" existed hold the frames BenchMARL collected there instead."""
     if "frames_collected" in run:
         return run
-    return {**run, "frames": int(name.split("_")[2]), "frames_collected": run["frames"]}
+    from swarmtrack.errors import SwarmtrackError
+
+    budget = re.search(r"_3v3_(\d+)(?:_|$)", name)  # run_name's layout
+    if budget is None:
+        raise SwarmtrackError(f"{RUNS / name}: the folder's name gives no frame budget (run_name's "
+                              "<algo>_3v3_<frames>_...)")
+    return {**run, "frames": int(budget.group(1)), "frames_collected": run["frames"]}
 
 
 def updated_record() -> dict:

@@ -425,8 +425,10 @@ def write_sizes(record: dict[str, dict]) -> None:
              "--init-from`); the size-specific ones train from scratch on the size, at their latest checkpoint "
              "(steps below, each run's own: a run short of its budget had not finished it); `batch_size=10` trains on "
              "10 episodes per minibatch instead of 32; \"without the collision penalty\" trains with `safe_distance=1` "
-             "(the pair penalty only within 1 m; SER's reference distance moves with it) and is evaluated, like every "
-             "row, on the standard size. The 5v5 policy trained without the penalty (seed 2) is also shown unchanged "
+             "(the pair penalty only within 1 m; SER's reference distance moves with it), \"with the pair penalty "
+             "within D m\" with `safe_distance=D`, and each is evaluated, like every row, on the standard size, whose "
+             "reward keeps the 400 m penalty (`collision_penalty.png` plots success against targets as the reach "
+             "shrinks). The 5v5 policy trained without the penalty (seed 2) is also shown unchanged "
              "on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
              "`batch_size=10 safe_distance=1 use_ser=false`). "
              "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
@@ -451,6 +453,7 @@ def write_sizes(record: dict[str, dict]) -> None:
     print(f"wrote {RESULTS / 'transfer_sizes.md'}")
     write_figure({label: {s: v for s, v in by_size.items() if v} for label, by_size in rows.items()},
                  RESULTS / "transfer_sizes.png", "Zero-shot, fine-tuned and size-specific policies")
+    write_penalty_figure(record)
 
 
 # Table 5's learners -> the size-specific rows that train them, in the order they are shown (each is one
@@ -568,6 +571,64 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes, hiding no line
     fig.tight_layout()
+    fig.savefig(dest)
+    print(f"wrote {dest}")
+
+
+# the pair penalty's reach in training (safe_distance, metres; 400 is the environment's) -> each learner's rows
+# trained with it, per size; all are evaluated on the standard size, whose reward keeps the 400 m penalty
+PENALTY_REACH = {"FMASAC": {400: (SIZE_SPECIFIC, SIZE_SPECIFIC_B10), 200: (FMASAC_SAFE200,),
+                            1: (FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10)},
+                 "MAPPO": {400: (MAPPO_SIZE_SPECIFIC,), 200: (MAPPO_SAFE200,), 100: (MAPPO_SAFE100,),
+                           1: (MAPPO_NO_COLLISION,)}}
+
+
+def penalty_points(record: dict[str, dict], learner: str, size: str) -> list[tuple[int, list[dict]]]:
+    """(reach, the finished seeds' entries) for each reach of PENALTY_REACH that has one on the size, widest
+    first."""
+    points = []
+    for reach, labels in sorted(PENALTY_REACH[learner].items(), reverse=True):
+        done = [r for r in record.values() if r["label"] in labels and r["scenario"] == size
+                and r["steps"] >= r["budget"]]
+        if done:
+            points.append((reach, done))
+    return points
+
+
+def write_penalty_figure(record: dict[str, dict], dest: Path | None = None) -> None:
+    """Success against distinct targets on 5v5 and 10v10 as the pair penalty's reach shrinks in training:
+    each learner a line from 400 m (the defaults) to 1 m (none), each seed a dot, the tracker and oracle
+    beside them."""
+    from matplotlib.figure import Figure
+
+    dest = RESULTS / "collision_penalty.png" if dest is None else dest
+    fig = Figure(figsize=(10.0, 4.6), dpi=120)
+    axes = fig.subplots(1, 2)
+    for ax, size in zip(axes, SIZES[1:], strict=True):
+        for learner, colour, offset, align in (("FMASAC", "tab:blue", (8, -4), "left"),
+                                               ("MAPPO", "tab:orange", (-8, -4), "right")):
+            points = penalty_points(record, learner, size)
+            xs = [np.mean([r["targets"] for r in done]) for _, done in points]
+            ys = [np.mean([r["success"] for r in done]) for _, done in points]
+            ax.plot(xs, ys, "-o", color=colour, label=f"{learner} (mean over seeds)")
+            for (reach, done), x, y in zip(points, xs, ys, strict=True):
+                ax.plot([r["targets"] for r in done], [r["success"] for r in done], ".", color=colour, alpha=0.4)
+                ax.annotate(f"{reach} m" if reach > 1 else "none", (x, y), textcoords="offset points",
+                            xytext=offset, ha=align, fontsize=8, color=colour)
+        for ref, marker in (("tracker", "s"), ("oracle", "*")):
+            entry = record.get(record_key(ref, size))
+            if entry:
+                ax.plot(entry["targets"], entry["success"], marker, color="grey", ms=9, label=ref)
+        m = int(size.split("v")[1])
+        ax.set_xlim(0, m)
+        ax.set_ylim(0.4, 1.02)
+        ax.set_xlabel(f"distinct targets tracked (of {m})")
+        ax.set_title(f"{size}: the pair penalty's reach in training")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("held-out success rate")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     fig.savefig(dest)
     print(f"wrote {dest}")
 

@@ -299,6 +299,7 @@ FMASAC_NO_COLLISION_B10_HALF = f"{FMASAC_NO_COLLISION} (batch_size=10, updates_p
 # trained with the pair penalty acting within 200 m (d_o) or 100 m instead of 400 m: pairs may share a target if
 # they keep that far apart
 FMASAC_SAFE200 = "FMASAC trained on the size with the pair penalty within 200 m"
+FMASAC_SAFE100 = "FMASAC trained on the size with the pair penalty within 100 m"
 MAPPO_SAFE200 = "MAPPO trained on the size with the pair penalty within 200 m"
 MAPPO_SAFE100 = "MAPPO trained on the size with the pair penalty within 100 m"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
@@ -306,7 +307,7 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",
              FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*",
              FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
-             FMASAC_SAFE200: "fmasac_SIZE_safe200_seed*",
+             FMASAC_SAFE200: "fmasac_SIZE_safe200_seed*", FMASAC_SAFE100: "fmasac_SIZE_safe100_seed*",
              MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*",
              MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*"}
 
@@ -458,7 +459,7 @@ def write_sizes(record: dict[str, dict]) -> None:
 
 # Table 5's learners -> the size-specific rows that train them, in the order they are shown (each is one
 # setting of today's defaults, or that with one flag); a learner with none is shown as not run
-TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_NO_COLLISION,
+TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_SAFE100, FMASAC_NO_COLLISION,
                               FMASAC_NO_COLLISION_B10),
                    "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_SAFE200, MAPPO_SAFE100, MAPPO_NO_COLLISION),
                    "masac": (), "maddpg": ()}
@@ -577,7 +578,7 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
 
 # the pair penalty's reach in training (safe_distance, metres; 400 is the environment's) -> each learner's rows
 # trained with it, per size; all are evaluated on the standard size, whose reward keeps the 400 m penalty
-PENALTY_REACH = {"FMASAC": {400: (SIZE_SPECIFIC, SIZE_SPECIFIC_B10), 200: (FMASAC_SAFE200,),
+PENALTY_REACH = {"FMASAC": {400: (SIZE_SPECIFIC, SIZE_SPECIFIC_B10), 200: (FMASAC_SAFE200,), 100: (FMASAC_SAFE100,),
                             1: (FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10)},
                  "MAPPO": {400: (MAPPO_SIZE_SPECIFIC,), 200: (MAPPO_SAFE200,), 100: (MAPPO_SAFE100,),
                            1: (MAPPO_NO_COLLISION,)}}

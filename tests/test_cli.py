@@ -94,3 +94,12 @@ def test_console_script_help_lists_every_verb():
     assert res.returncode == 0
     for verb in ("train", "evaluate", "render", "bound", "bench"):
         assert verb in res.stdout
+
+
+def test_bench_only_with_an_earlier_result_that_does_not_parse_is_one_line_and_status_2(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    out.write_text('{"results": [')
+    assert main(["bench", "--only", "update", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bench.json is not valid JSON" in err
+    assert out.read_text() == '{"results": ['  # left as it was

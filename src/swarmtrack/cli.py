@@ -22,7 +22,7 @@ from .eval.evaluate import evaluate_metrics
 from .eval.figures import plot_test_episodes
 from .experiments.profiles import PROFILES
 from .experiments.reproduce import STAGES, reproduce
-from .io import atomic_write_bytes, atomic_write_json, provenance
+from .io import atomic_write_bytes, atomic_write_json, provenance, read_json
 from .layout import EVAL_FILE
 from .policies import make_policy
 from .train import Run, RunSpec, TrainConfig, load_trained_policy
@@ -214,7 +214,7 @@ def cmd_bound(args) -> int:
 def cmd_bench(args) -> int:
     say = lambda msg: print(msg, file=sys.stderr)  # noqa: E731
     out = Path(args.out)
-    previous = json.loads(out.read_text()) if out.exists() and args.only else {}
+    previous = read_json(out) if out.exists() and args.only else {}
     if args.only == "update":  # keep the environment part of an earlier run
         result = {k: v for k, v in previous.items() if k != "update"} or {"results": [], "notes": []}
     else:

@@ -303,3 +303,34 @@ def test_an_on_policy_run_writes_no_replay_buffer_and_resumes_without_warning(tm
     capsys.readouterr()
     assert main(["train", "--resume", str(out), "--steps", "40", "--no-progress"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_reward_safe_distance_changes_the_training_reward_only(tmp_path, capsys):
+    """train.reward_safe_distance=D trains exactly as the environment override safe_distance=D would
+    (the same weights), while the run's environment, and so its evaluations, keep the preset's 400 m."""
+    two = {"n_uavs": 2, "n_targets": 1}
+    runs = {}
+    for name, extra in (("env", {"safe_distance": 150.0}), ("train", {"reward_safe_distance": 150.0}),
+                        ("preset", {})):
+        runs[name] = Run.create(tmp_path / name, tiny_spec(80, **two, **extra))
+        runs[name].train(progress=False)
+    same_weights = [torch.equal(x, y) for x, y in zip(learner_params(runs["env"]), learner_params(runs["train"]),
+                                                       strict=True)]
+    assert all(same_weights)
+    assert not all(torch.equal(x, y) for x, y in zip(learner_params(runs["env"]), learner_params(runs["preset"]),
+                                                      strict=True))
+    saved = yaml.safe_load((tmp_path / "train" / "config.yaml").read_text())
+    assert saved["env"]["safe_distance"] == 400.0 and saved["train"]["reward_safe_distance"] == 150.0
+    assert RunSpec.load(tmp_path / "train").training_env_config.safe_distance == 150.0
+    assert runs["train"].env.config.safe_distance == 150.0 and runs["train"].spec.env_config.safe_distance == 400.0
+    # the same policy at each evaluation, scored on two rewards: the same successes, the preset's return
+    by_env, by_train = read_metrics(tmp_path / "env"), read_metrics(tmp_path / "train")
+    assert [r["success_rate"] for r in by_env] == [r["success_rate"] for r in by_train]
+    assert [r["mean_return"] for r in by_env] != [r["mean_return"] for r in by_train]
+    for bad, why in (("0", "must be > 0 m"), ("5000", "ser_distance must be > safe_distance"),
+                     ("far", "must be a number")):
+        args = ["train", "--algo", "fmasac", "--set", f"reward_safe_distance={bad}", "--out", str(tmp_path / "x")]
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert "reward_safe_distance" in err and why in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()

@@ -33,6 +33,11 @@ class TrainConfig:
     """Replay buffer capacity in episodes (Table 4)."""
     updates_per_episode: float = 0.5
     """Gradient steps per collected episode (not in the paper; chosen for CPU time, see the README)."""
+    reward_safe_distance: float | None = None
+    """The safe distance d_s (m) of the reward the learner trains on: the pair penalty's reach and SER's
+    zero point. None: the environment's ``safe_distance`` (the paper's 400 m). Ours, for large swarms:
+    a shorter reach lets two UAVs share a target (docs/learning.md). Evaluation, during training and
+    after, always scores the environment's own reward."""
     use_ser: bool = True
     """Add the SER reward with kappa annealed over training episodes (False: fmasac-no-ser)."""
     relabel_ser: bool = True
@@ -59,6 +64,9 @@ class TrainConfig:
             value = getattr(self, name)
             if value < 1:
                 raise SwarmtrackError(f"train.{name} must be a positive integer, got {value!r}")
+        if self.reward_safe_distance is not None and not self.reward_safe_distance > 0:
+            raise SwarmtrackError("train.reward_safe_distance must be > 0 m (or none), "
+                                  f"got {self.reward_safe_distance!r}")
         if not self.updates_per_episode > 0:
             raise SwarmtrackError(f"train.updates_per_episode must be > 0, got {self.updates_per_episode!r}")
         if self.batch_size > self.buffer_size:

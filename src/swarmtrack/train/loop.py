@@ -111,6 +111,18 @@ class RunSpec:
     def env_config(self) -> EnvConfig:
         return make_config(self.scenario, **self.env_overrides)
 
+    @property
+    def training_env_config(self) -> EnvConfig:
+        """The environment the learner collects its episodes in: ``env_config`` with the training
+        reward's safe distance, if ``train.reward_safe_distance`` sets one (only the reward differs)."""
+        reach = self.train.reward_safe_distance
+        if reach is None:
+            return self.env_config
+        try:
+            return make_config(self.scenario, **{**self.env_overrides, "safe_distance": reach})
+        except SwarmtrackError as exc:
+            raise SwarmtrackError(f"train.reward_safe_distance={reach:g}: {exc}") from None
+
     def to_yaml(self) -> str:
         record = {"algo": self.algo, "scenario": self.scenario, "seed": self.seed,
                   "env_overrides": self.env_overrides, "env": self.env_config.to_dict(),
@@ -170,11 +182,11 @@ class RunSpec:
         if total_steps is not None:
             train_values["total_steps"] = total_steps
         train_cfg = build(TrainConfig, train_values)
-        env = make_config(scenario, **over.env)  # validate now, before anything is written
+        make_config(scenario, **over.env)  # validate now, before anything is written
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
             raise SwarmtrackError(f"seed must be an integer in [0, 2**63), got {seed!r}")
         spec = cls(algo, scenario, seed, over.env, algo_cfg, train_cfg, init_from)
-        check_memory(spec, env)
+        check_memory(spec, spec.training_env_config)  # also checks the training reward's safe distance
         return spec
 
     @classmethod
@@ -335,7 +347,8 @@ class Run:
         torch.set_num_threads(tc.threads)
         self.learner = make_learner(spec)
         es = env_spec(cfg)
-        self.env = VectorTrackingEnv(cfg, num_envs=tc.num_envs, seed=spec.seed, seed_domain="train")
+        self.env = VectorTrackingEnv(spec.training_env_config, num_envs=tc.num_envs, seed=spec.seed,
+                                     seed_domain="train")
         self.buffer = EpisodeBuffer(tc.buffer_size, cfg.episode_limit, es.n_agents, es.obs_dim, es.state_dim)
         self.rng = np.random.default_rng(spec.seed)
         self.policy = self.learner.policy(deterministic=False, seed=spec.seed + 1)

@@ -186,7 +186,8 @@ def sizes() -> None:
                 keep(key, {"label": label, "scenario": size, "seeds": [seed],
                            "sha256": digest, "stats": measure(policy, cfg)})
     write_sizes(record, [*REFERENCES, transfer.ZERO_SHOT, transfer.FINE_TUNED, transfer.FINE_TUNED_NO_COLLISION,
-                         *transfer.SIZE_RUNS, transfer.ZERO_SHOT_5V5, transfer.FINE_TUNED_5V5])
+                         *transfer.SIZE_RUNS, transfer.ZERO_SHOT_5V5, transfer.FINE_TUNED_5V5,
+                         transfer.FINE_TUNED_5V5_SAFE100])
 
 
 def write_sizes(record: dict[str, dict], labels: list[str]) -> None:

@@ -285,6 +285,11 @@ FROM_5V5 = "runs/sizes/fmasac_5v5_nocollision_seed2"
 ZERO_SHOT_5V5 = "FMASAC trained on 5v5 without the collision penalty (seed 2), zero-shot"
 FINE_TUNED_5V5 = ("FMASAC trained on 5v5 without the collision penalty (seed 2), then 300k steps on the size "
                   "without it (batch_size=10)")
+# the same start with the pair penalty within 100 m (each 5v5 seed fine-tuned once, with the penalty's reach in
+# the training reward only: reward_safe_distance=100)
+FROM_5V5_SAFE100 = "fmasac_5v5_safe100_seed*"
+FINE_TUNED_5V5_SAFE100 = ("FMASAC trained on 5v5 with the pair penalty within 100 m, then 300k steps on the size "
+                          "with it (batch_size=10)")
 SIZE_SPECIFIC = "FMASAC trained on the size (defaults)"
 SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
 # 10 episodes of 10v10 are about the 96 UAV-episodes of a 3v3 minibatch of 32, at a third of the update's cost
@@ -329,6 +334,8 @@ def size_policies() -> list[tuple[str, Path, str]]:
             found.append((ZERO_SHOT_5V5, ROOT / FROM_5V5, size))
         found += [(FINE_TUNED_5V5, p, size)
                   for p in sorted(FINETUNE.glob(f"{Path(FROM_5V5).name}_to_{size}_nocollision_300k_seed*"))]
+        found += [(FINE_TUNED_5V5_SAFE100, p, size)
+                  for p in sorted(FINETUNE.glob(f"{FROM_5V5_SAFE100}_to_{size}_safe100_300k_seed*"))]
         for label, pattern in SIZE_RUNS.items():
             found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":
@@ -405,7 +412,7 @@ def write_sizes(record: dict[str, dict]) -> None:
     from swarmtrack.io import atomic_write_bytes
 
     labels = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, ZERO_SHOT_5V5, FINE_TUNED_5V5,
-              SIZE_SPECIFIC_PAPER, *REFERENCES]
+              FINE_TUNED_5V5_SAFE100, SIZE_SPECIFIC_PAPER, *REFERENCES]
     rows = {label: {size: [r for r in record.values() if r["label"] == label and r["scenario"] == size]
                     for size in SIZES} for label in labels}
     rows = {label: by_size for label, by_size in rows.items() if any(by_size.values())}
@@ -431,7 +438,9 @@ def write_sizes(record: dict[str, dict]) -> None:
              "reward keeps the 400 m penalty (`collision_penalty.png` plots success against targets as the reach "
              "shrinks). The 5v5 policy trained without the penalty (seed 2) is also shown unchanged "
              "on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
-             "`batch_size=10 safe_distance=1 use_ser=false`). "
+             "`batch_size=10 safe_distance=1 use_ser=false`), and likewise from the 5v5 policies trained with the "
+             "penalty within 100 m (with `batch_size=10 reward_safe_distance=100 use_ser=false`: the reach in the "
+             "training reward only). "
              "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
     bounds = {s: rows["oracle"][s][0]["bound"] for s in SIZES} if "oracle" in rows else {}
     for title, key, digits in (("Success rate", "success", 3), ("Distinct targets tracked (of m)", "targets", 2),

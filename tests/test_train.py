@@ -327,6 +327,11 @@ def test_reward_safe_distance_changes_the_training_reward_only(tmp_path, capsys)
     by_env, by_train = read_metrics(tmp_path / "env"), read_metrics(tmp_path / "train")
     assert [r["success_rate"] for r in by_env] == [r["success_rate"] for r in by_train]
     assert [r["mean_return"] for r in by_env] != [r["mean_return"] for r in by_train]
+    tiny = [f"{k}={v}" for k, v in {**TINY, **two}.items()]
+    assert main(["train", "--algo", "fmasac", "--steps", "20", "--set", *tiny, "reward_safe_distance=150",
+                 "--out", str(tmp_path / "cli"), "--no-progress"]) == 0
+    assert "trains on a reward with safe distance 150 m; evaluations score the environment's (400 m)" in \
+        capsys.readouterr().err
     for bad, why in (("0", "must be > 0 m"), ("5000", "ser_distance must be > safe_distance"),
                      ("far", "must be a number")):
         args = ["train", "--algo", "fmasac", "--set", f"reward_safe_distance={bad}", "--out", str(tmp_path / "x")]

@@ -183,6 +183,9 @@ def cmd_train(args) -> int:
         print(f"training {spec.algo} on {spec.scenario}{f' with {changed}' if changed else ''} "
               f"({spec.env_config.n_uavs} UAVs, {spec.env_config.n_targets} targets; seed {seed}, "
               f"{spec.train.total_steps:,} steps) in {out}", file=sys.stderr)
+        if spec.train.reward_safe_distance is not None:
+            print(f"the learner trains on a reward with safe distance {spec.train.reward_safe_distance:g} m; "
+                  f"evaluations score the environment's ({spec.env_config.safe_distance:g} m)", file=sys.stderr)
         if run.spec.init_from:
             source = run.spec.init_from
             print(f"starting from {source['run']} at {source['env_steps']:,} steps: copied "

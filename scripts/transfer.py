@@ -434,7 +434,8 @@ def write_sizes(record: dict[str, dict]) -> None:
              "(steps below, each run's own: a run short of its budget had not finished it); `batch_size=10` trains on "
              "10 episodes per minibatch instead of 32; \"without the collision penalty\" trains with `safe_distance=1` "
              "(the pair penalty only within 1 m; SER's reference distance moves with it), \"with the pair penalty "
-             "within D m\" with `safe_distance=D`, and each is evaluated, like every row, on the standard size, whose "
+             "within D m\" with `safe_distance=D` or `reward_safe_distance=D` (the same training, the reach in the "
+             "training reward only), and each is evaluated, like every row, on the standard size, whose "
              "reward keeps the 400 m penalty (`collision_penalty.png` plots success against targets as the reach "
              "shrinks). The 5v5 policy trained without the penalty (seed 2) is also shown unchanged "
              "on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
@@ -621,10 +622,11 @@ def write_penalty_figure(record: dict[str, dict], dest: Path | None = None) -> N
             xs = [np.mean([r["targets"] for r in done]) for _, done in points]
             ys = [np.mean([r["success"] for r in done]) for _, done in points]
             ax.plot(xs, ys, "-o", color=colour, label=f"{learner} (mean over seeds)")
-            for (reach, done), x, y in zip(points, xs, ys, strict=True):
+            for i, ((reach, done), x, y) in enumerate(zip(points, xs, ys, strict=True)):
                 ax.plot([r["targets"] for r in done], [r["success"] for r in done], ".", color=colour, alpha=0.4)
+                # every other label a line higher: neighbouring reaches can share a success rate
                 ax.annotate(f"{reach} m" if reach > 1 else "none", (x, y), textcoords="offset points",
-                            xytext=offset, ha=align, fontsize=8, color=colour)
+                            xytext=(offset[0], offset[1] + 10 * (i % 2)), ha=align, fontsize=8, color=colour)
         for ref, marker in (("tracker", "s"), ("oracle", "*")):
             entry = record.get(record_key(ref, size))
             if entry:

@@ -119,7 +119,7 @@ class RunSpec:
         if reach is None:
             return self.env_config
         try:
-            return make_config(self.scenario, **{**self.env_overrides, "safe_distance": reach})
+            return self.env_config.replace(safe_distance=reach)
         except SwarmtrackError as exc:
             raise SwarmtrackError(f"train.reward_safe_distance={reach:g}: {exc}") from None
 

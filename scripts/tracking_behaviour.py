@@ -185,9 +185,7 @@ def sizes() -> None:
                 policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
                 keep(key, {"label": label, "scenario": size, "seeds": [seed],
                            "sha256": digest, "stats": measure(policy, cfg)})
-    write_sizes(record, [*REFERENCES, transfer.ZERO_SHOT, transfer.FINE_TUNED, transfer.FINE_TUNED_NO_COLLISION,
-                         *transfer.SIZE_RUNS, transfer.ZERO_SHOT_5V5, transfer.FINE_TUNED_5V5,
-                         transfer.FINE_TUNED_5V5_SAFE100])
+    write_sizes(record, [*REFERENCES, *transfer.LEARNED_SIZE_LABELS])
 
 
 def write_sizes(record: dict[str, dict], labels: list[str]) -> None:

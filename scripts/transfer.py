@@ -317,6 +317,11 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*"}
 
 
+# the learned rows of the sizes tables, in the order shown (transfer_sizes.md, tracking_behaviour_sizes.md)
+LEARNED_SIZE_LABELS = (ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, ZERO_SHOT_5V5, FINE_TUNED_5V5,
+                       FINE_TUNED_5V5_SAFE100)
+
+
 def record_key(policy: Path | str, size: str) -> str:
     """A record's key for one policy on one size: its run folder (relative to the project) or its name."""
     name = policy.relative_to(ROOT).as_posix() if isinstance(policy, Path) else policy
@@ -411,8 +416,7 @@ def write_sizes(record: dict[str, dict]) -> None:
     """results/transfer_sizes.md and .png from the record: one column per size, one row per kind of policy."""
     from swarmtrack.io import atomic_write_bytes
 
-    labels = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, ZERO_SHOT_5V5, FINE_TUNED_5V5,
-              FINE_TUNED_5V5_SAFE100, SIZE_SPECIFIC_PAPER, *REFERENCES]
+    labels = [*LEARNED_SIZE_LABELS, SIZE_SPECIFIC_PAPER, *REFERENCES]
     rows = {label: {size: [r for r in record.values() if r["label"] == label and r["scenario"] == size]
                     for size in SIZES} for label in labels}
     rows = {label: by_size for label, by_size in rows.items() if any(by_size.values())}

@@ -149,43 +149,34 @@ def sizes() -> None:
     import transfer
 
     from swarmtrack.env import make_config
-    from swarmtrack.io import atomic_write_json, read_json
-    from swarmtrack.policies import make_policy
-    from swarmtrack.train import RunSpec, load_trained_policy
+    from swarmtrack.train import RunSpec
     from swarmtrack.train.checkpoint import checkpoint_digest, latest_checkpoint
 
-    if SIZES_RECORD.exists():
-        record = read_json(SIZES_RECORD)
-    else:
-        record = carried_entries(SIZES_TABLE.read_text()) if SIZES_TABLE.exists() else {}
+    def stats(policy_of, cfg):  # the record's scores of one policy: what `measure` returns
+        return lambda: {"stats": measure(policy_of(cfg), cfg)}
 
-    def keep(key: str, entry: dict) -> None:
-        record[key] = entry
-        atomic_write_json(SIZES_RECORD, dict(sorted(record.items())))
-        print(f"measured {key}: success {entry['stats']['success']:.3f}", file=sys.stderr)
-
+    record = transfer.EvaluationRecord(
+        SIZES_RECORD, carried=lambda: carried_entries(SIZES_TABLE.read_text()) if SIZES_TABLE.exists() else {})
     found = [(label, folder, size, RunSpec.load(folder).seed) for label, folder, size in transfer.size_policies()]
-    for key, entry in list(record.items()):  # a carried row gives way once every one of its seeds is on disk
+    for key, entry in list(record.entries.items()):  # a carried row gives way once every one of its seeds is on disk
         on_disk = {seed for label, _, size, seed in found if (label, size) == (entry["label"], entry["scenario"])}
         if entry.get("carried") and set(entry["seeds"]) <= on_disk:
-            del record[key]
-    carried = {(e["label"], e["scenario"], s) for e in record.values() if e.get("carried") for s in e["seeds"]}
+            del record.entries[key]
+    carried = {(e["label"], e["scenario"], s) for e in record.entries.values() if e.get("carried") for s in e["seeds"]}
     for size in ("5v5", "10v10"):
         cfg = make_config(size)
         for name in REFERENCES:
-            if transfer.record_key(name, size) not in record:
-                keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": [],
-                                            "stats": measure(make_policy(name, cfg, seed=0), cfg)})
+            record.keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": []},
+                        stats(transfer.reference_policy(name), cfg))
         for label, folder, sz, seed in found:
             ckpt = latest_checkpoint(folder)
             if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or ckpt is None or (label, sz, seed) in carried:
                 continue  # the paper's settings track nothing; a carried row already stands for this seed
-            key, digest = transfer.record_key(folder, size), checkpoint_digest(ckpt)
-            if record.get(key, {}).get("sha256") != digest:
-                policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt, env=cfg)[1]
-                keep(key, {"label": label, "scenario": size, "seeds": [seed],
-                           "sha256": digest, "stats": measure(policy, cfg)})
-    write_sizes(record, [*REFERENCES, *transfer.LEARNED_SIZE_LABELS])
+            record.keep(transfer.record_key(folder, size),
+                        {"label": label, "scenario": size, "seeds": [seed], "sha256": checkpoint_digest(ckpt)},
+                        stats(transfer.trained_policy(folder), cfg))
+    record.save()  # the carried rows given way
+    write_sizes(record.entries, [*REFERENCES, *transfer.LEARNED_SIZE_LABELS])
 
 
 def write_sizes(record: dict[str, dict], labels: list[str]) -> None:

@@ -135,16 +135,21 @@ class EvaluationRecord:
 
         self.entries: dict[str, dict] = (read_json(path) if path.exists() else dict(carried()) if carried else {})
 
-    def measure(self, key: str, entry: dict, make, scenario: str, overrides: dict) -> dict:
-        """The record's entry for key, measuring ``make(cfg)`` on the scenario (and saving) if it lacks one for
-        this checkpoint."""
+    def keep(self, key: str, entry: dict, compute) -> dict:
+        """The record's entry for key; if it lacks one for this checkpoint, ``entry`` with the scores that
+        ``compute()`` returns, saved at once (a long measurement loses nothing already measured)."""
         old = self.entries.get(key)
         if old is not None and old.get("sha256") == entry.get("sha256"):
             return old
-        self.entries[key] = {**entry, **score(make, scenario, overrides)}
+        self.entries[key] = new = {**entry, **compute()}
         self.save()
-        print(f"evaluated {key}: success {self.entries[key]['success']:.3f}", file=sys.stderr)
-        return self.entries[key]
+        success = new["success"] if "success" in new else new["stats"]["success"]
+        print(f"evaluated {key}: success {success:.3f}", file=sys.stderr)
+        return new
+
+    def measure(self, key: str, entry: dict, make, scenario: str, overrides: dict) -> dict:
+        """``keep``, scoring ``make(cfg)`` on the scenario with the overrides."""
+        return self.keep(key, entry, lambda: score(make, scenario, overrides))
 
     def save(self) -> None:
         from swarmtrack.io import atomic_write_json

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from typing import ClassVar  # at module top: dataclasses look ClassVar up in the module's names
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ import yaml
 from swarmtrack.algos import FMASACConfig, MAPPOConfig
 from swarmtrack.cli import UsageError, main, parse_overrides, read_value
 from swarmtrack.env import EnvConfig
+from swarmtrack.settings import Bound, above, at_least, between, bounds_of, check_fields
 from swarmtrack.train import RunSpec, TrainConfig
 from swarmtrack.train.config import field_docs
 
@@ -64,9 +66,11 @@ def test_on_policy_learners_refuse_and_do_not_record_replay_settings(tmp_path, c
 def test_config_lists_every_setting_with_its_value_and_meaning(capsys):
     assert main(["config", "--algo", "fmasac", "--set", "actor_lr=3e-4"]) == 0
     out = capsys.readouterr().out
-    assert "actor_lr = 0.0003  # [fmasac/3v3: the field's default is 0.001] Actor learning rate" in out
-    assert "batch_size = 32  # [fmasac/3v3: the field's default is 64]" in out
-    assert "obs_range = 200.0  # d_o: a UAV senses" in out
+    assert "actor_lr = 0.0003  # [fmasac/3v3: the field's default is 0.001] (> 0) Actor learning rate" in out
+    assert "batch_size = 32  # [fmasac/3v3: the field's default is 64] (>= 1)" in out
+    assert "obs_range = 200.0  # (> 0) d_o: a UAV senses" in out
+    assert "gamma = 0.99  # (in [0, 1]) Discount" in out and "obs_frame = 'body'  # (one of body, world)" in out
+    assert "use_ser = True  # Add the SER" in out  # a field with no bound shows none
     assert main(["config", "--algo", "mappo"]) == 0
     assert "batch_size" not in capsys.readouterr().out
     docs = field_docs(FMASACConfig)  # own fields and the base classes'
@@ -141,3 +145,81 @@ def test_every_config_stores_values_in_its_fields_types():
     assert (env.n_uavs, type(env.n_uavs), env.map_size, type(env.map_size)) == (4, int, 3000.0, float)
     assert (train.batch_size, type(train.batch_size)) == (16, int)
     assert (algo.actor_lr, type(algo.actor_lr), algo.learn_alpha) == (1.0, float, False)
+
+
+def _config_classes():
+    from swarmtrack.algos import ALGOS
+
+    return [EnvConfig, TrainConfig, *sorted({entry.config for entry in ALGOS.values()}, key=lambda c: c.__name__)]
+
+
+# a field whose smallest allowed value another field's default rules out (a rule tying the two)
+BOUND_TIES = {(TrainConfig, "buffer_size"): {"batch_size": 1}}
+
+
+@pytest.mark.parametrize("cls", _config_classes(), ids=lambda c: c.__name__)
+def test_every_bound_is_checked_at_both_ends_with_one_line_naming_the_field(cls):
+    """Brute force over every BOUNDS entry of every config class: a value just past each closed end, and
+    exactly at each open end, is refused in a line naming the field and the allowed values; a value just
+    inside is taken. A bound with no field (a typo) is a TypeError, which is a bug, not bad input."""
+
+    prefix = "train." if cls is TrainConfig else ""
+    for name, bound in bounds_of(cls).items():
+        if bound.choices:
+            cls(**{name: bound.choices[-1]})
+            words = ", ".join(bound.choices)
+            with pytest.raises(ValueError, match=rf"^{prefix}{name} must be one of {words}, got 'x'$"):
+                cls(**{name: "x"})
+            continue
+        integer = isinstance(getattr(cls(), name), int)
+        step = 1 if integer else 1e-9
+        ends = [(bound.low, bound.low_open, -1), (bound.high, bound.high_open, +1)]
+        for end, open_, outward in ends:
+            if end is None:
+                continue
+            bad = end if open_ else end + outward * step
+            good = end - outward * step if open_ else end
+            with pytest.raises(ValueError, match=rf"^{prefix}{name} must be (in|>|>=) .*got "):
+                cls(**{name: bad})
+            cls(**{name: good, **BOUND_TIES.get((cls, name), {})})
+
+
+def test_a_bound_that_names_no_field_is_a_bug_not_bad_input():
+    from dataclasses import dataclass
+
+
+    @dataclass(frozen=True)
+    class Settings:
+        rate: float = 1.0
+        BOUNDS: ClassVar[dict[str, Bound]] = {"rte": above(0)}
+
+        def __post_init__(self) -> None:
+            check_fields(self)
+
+    with pytest.raises(TypeError, match="Settings.BOUNDS names no field: rte"):
+        Settings()
+
+
+def test_a_subclass_bound_replaces_its_base_and_none_passes_every_bound():
+    from dataclasses import dataclass
+
+
+    @dataclass(frozen=True)
+    class Base:
+        rate: float | None = 1.0
+        count: int = 1
+        BOUNDS: ClassVar[dict[str, Bound]] = {"rate": above(0), "count": at_least(1)}
+
+        def __post_init__(self) -> None:
+            check_fields(self)
+
+    @dataclass(frozen=True)
+    class Child(Base):
+        BOUNDS: ClassVar[dict[str, Bound]] = {"rate": between(0, 1)}
+
+    assert Base(rate=None).rate is None and Base(rate=5.0).rate == 5.0
+    with pytest.raises(ValueError, match=r"^rate must be in \[0, 1\], got 5.0$"):
+        Child(rate=5.0)
+    with pytest.raises(ValueError, match="^count must be >= 1, got 0$"):
+        Child(count=0)  # the base's bound still holds
+    assert str(between(0, 1, low_open=True, high_open=True)) == "in (0, 1)" and str(above(0.5)) == "> 0.5"

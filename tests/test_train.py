@@ -332,7 +332,7 @@ def test_reward_safe_distance_changes_the_training_reward_only(tmp_path, capsys)
                  "--out", str(tmp_path / "cli"), "--no-progress"]) == 0
     assert "trains on a reward with safe distance 150 m; evaluations score the environment's (400 m)" in \
         capsys.readouterr().err
-    for bad, why in (("0", "must be > 0 m"), ("5000", "ser_distance must be > safe_distance"),
+    for bad, why in (("0", "reward_safe_distance must be > 0"), ("5000", "ser_distance must be > safe_distance"),
                      ("far", "must be a number")):
         args = ["train", "--algo", "fmasac", "--set", f"reward_safe_distance={bad}", "--out", str(tmp_path / "x")]
         assert main(args) == 2

@@ -25,6 +25,7 @@ from .experiments.reproduce import STAGES, reproduce
 from .io import atomic_write_bytes, atomic_write_json, provenance, read_json
 from .layout import EVAL_FILE
 from .policies import make_policy
+from .settings import bounds_of
 from .train import Run, RunSpec, TrainConfig, load_trained_policy
 from .train.config import field_docs
 from .train.loop import OFF_POLICY_SETTINGS
@@ -250,12 +251,14 @@ def cmd_config(args) -> int:
     print(f"# settings of {args.algo} on {args.scenario} (swarmtrack train --set KEY=VALUE; "
           "a key in two sections is written section.KEY)")
     for section, values, config_type in sections:
-        docs = field_docs(config_type)
+        docs, bounds = field_docs(config_type), bounds_of(config_type)
         print(f"\n[{section}]")
         for f in dataclasses.fields(config_type):
             if section == "train" and on_policy and f.name in OFF_POLICY_SETTINGS:
                 continue  # replay settings: an on-policy learner has none
             doc = docs.get(f.name, "")
+            if f.name in bounds:
+                doc = f"({bounds[f.name]}) {doc}"
             if getattr(values, f.name) != f.default:  # this learner's (or scenario's) value, not the field's
                 doc = f"[{args.algo}/{args.scenario}: the field's default is {f.default!r}] {doc}"
             print(f"{f.name} = {getattr(values, f.name)!r}" + (f"  # {doc}" if args.verbose or len(doc) < 100

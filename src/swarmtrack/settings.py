@@ -2,8 +2,10 @@
 
 Each class's ``__post_init__`` first calls :func:`check_fields`, which checks every field's value
 against the field's declared type and stores it in that type (``typed_value``: 3.0 from YAML becomes
-3 for an int, 1 becomes 1.0 for a float, a numpy scalar a plain one, 1/0 a switch), and then checks
-its own ranges. Every failure is a :class:`~swarmtrack.errors.SwarmtrackError` naming the field.
+3 for an int, 1 becomes 1.0 for a float, a numpy scalar a plain one, 1/0 a switch), and then against
+the field's :class:`Bound`, if the class (or a base class) names one in its ``BOUNDS``. Only rules
+that tie two fields together (``batch_size <= buffer_size``) are left to the class's own code. Every
+failure is a :class:`~swarmtrack.errors.SwarmtrackError` naming the field.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from __future__ import annotations
 import math
 import types
 import typing
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -57,9 +59,75 @@ def typed_value(name: str, value: Any, kind: Any) -> Any:
     return value
 
 
+@dataclass(frozen=True)
+class Bound:
+    """The values a field may hold beyond its type: an interval (either end open, closed or absent), or
+    a set of words. ``None`` always passes (the type decides whether a field may be none)."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+
+    def check(self, name: str, value: Any) -> None:
+        if value is None:
+            return
+        if self.choices:
+            bad = value not in self.choices
+        else:
+            too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
+            too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
+            bad = too_low or too_high
+        if bad:
+            raise SwarmtrackError(f"{name} must be {self}, got {value!r}")
+
+    def __str__(self) -> str:
+        """The allowed values as the error line and ``swarmtrack config`` write them: "> 0", "in (0, 1]"."""
+        if self.choices:
+            return f"one of {', '.join(self.choices)}"
+        if self.high is None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        return f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+
+
+def above(low: float) -> Bound:
+    """> low."""
+    return Bound(low, low_open=True)
+
+
+def at_least(low: float) -> Bound:
+    """>= low."""
+    return Bound(low)
+
+
+def between(low: float, high: float, *, low_open: bool = False, high_open: bool = False) -> Bound:
+    """In [low, high] by default; either end open on request."""
+    return Bound(low, high, low_open, high_open)
+
+
+def one_of(choices: tuple[str, ...]) -> Bound:
+    return Bound(choices=tuple(choices))
+
+
+def bounds_of(cls: type) -> dict[str, Bound]:
+    """The ``BOUNDS`` of a config class and of its bases, a subclass's entry winning."""
+    out: dict[str, Bound] = {}
+    for klass in reversed(cls.__mro__):
+        out.update(vars(klass).get("BOUNDS", {}))
+    return out
+
+
 def check_fields(instance: Any, prefix: str = "") -> None:
-    """Check and convert every field of a (possibly frozen) dataclass instance by its declared type;
-    ``prefix`` goes before the field's name in messages (``train.``)."""
-    hints = typing.get_type_hints(type(instance))
+    """Check and convert every field of a (possibly frozen) dataclass instance by its declared type, then
+    check it against its ``Bound``; ``prefix`` goes before the field's name in messages (``train.``)."""
+    cls = type(instance)
+    hints, bounds = typing.get_type_hints(cls), bounds_of(cls)
+    unknown = set(bounds) - {f.name for f in fields(instance)}
+    if unknown:  # a typo in BOUNDS would silently check nothing
+        raise TypeError(f"{cls.__name__}.BOUNDS names no field: {', '.join(sorted(unknown))}")
     for f in fields(instance):
-        object.__setattr__(instance, f.name, typed_value(prefix + f.name, getattr(instance, f.name), hints[f.name]))
+        value = typed_value(prefix + f.name, getattr(instance, f.name), hints[f.name])
+        if f.name in bounds:
+            bounds[f.name].check(prefix + f.name, value)
+        object.__setattr__(instance, f.name, value)

@@ -14,7 +14,7 @@ import copy
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -23,11 +23,10 @@ from torch.nn import functional as F
 from ..env.config import EnvConfig
 from ..env.core import CREDITS
 from ..env.observations import ObsLayout
-from ..errors import SwarmtrackError
 from ..nn import ActorSet, EntitySetEncoder, Featuriser, InputLayout, RecurrentAgentNet, agent_inputs
 from ..nn.features import FRAMES
 from ..nn.sets import StateLayout
-from ..settings import check_fields
+from ..settings import Bound, above, at_least, between, check_fields, one_of
 
 
 @dataclass(frozen=True)
@@ -84,13 +83,6 @@ class EnvSpec:
 
 ENCODERS = ("slots", "sets")
 STATE_ENCODERS = ("flat", "sets")
-
-
-def check_config(cfg: Any, checks: dict[str, bool]) -> None:
-    """Raise ValueError naming the first field whose check failed."""
-    for name, ok in checks.items():
-        if not ok:
-            raise SwarmtrackError(f"{name} has an impossible value: {getattr(cfg, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -150,14 +142,15 @@ class LearnerConfig:
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "gamma": between(0, 1), "actor_lr": above(0), "critic_lr": above(0), "hidden_dim": at_least(1),
+        "grad_clip": above(0), "reward_scale": above(0), "obs_frame": one_of(FRAMES), "credit": one_of(CREDITS),
+        "encoder": one_of(ENCODERS), "state_encoder": one_of(STATE_ENCODERS),
+    }
+    """Each field's allowed values beyond its type; a learner's config adds its own fields' (``settings.py``)."""
+
     def __post_init__(self) -> None:
-        check_fields(self)  # every field of the learner's config, by its declared type; then the ranges
-        check_config(self, {"gamma": 0 <= self.gamma <= 1, "actor_lr": self.actor_lr > 0,
-                            "critic_lr": self.critic_lr > 0, "hidden_dim": self.hidden_dim >= 1,
-                            "grad_clip": self.grad_clip > 0,
-                            "reward_scale": 0 < self.reward_scale < float("inf"),
-                            "obs_frame": self.obs_frame in FRAMES, "credit": self.credit in CREDITS,
-                            "encoder": self.encoder in ENCODERS, "state_encoder": self.state_encoder in STATE_ENCODERS})
+        check_fields(self)  # every field of the learner's config, by its declared type and its bound
 
 
 def gradient_step(optimizer: torch.optim.Optimizer, loss: torch.Tensor, parameters, clip: float) -> torch.Tensor:

@@ -17,13 +17,14 @@ Shapes: B episodes of T steps, n agents, A = N_a actions. ``obs [B, T+1, n, D]``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 from torch.nn import functional as F
 
-from ..errors import SwarmtrackError
 from ..nn import LinearMonotonicMixer
 from ..nn.sets import SetMonotonicMixer
+from ..settings import Bound, at_least, between
 from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
 
@@ -49,12 +50,7 @@ class FMASACConfig(SoftConfig):
     mixer_hidden_dim: int = 64
     """Hidden width of the mixer's hypernetworks."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not 0 <= self.td_lambda <= 1:
-            raise SwarmtrackError(f"td_lambda has an impossible value: {self.td_lambda!r}")
-        if self.mixer_hidden_dim < 1:
-            raise SwarmtrackError(f"mixer_hidden_dim has an impossible value: {self.mixer_hidden_dim!r}")
+    BOUNDS: ClassVar[dict[str, Bound]] = {"td_lambda": between(0, 1), "mixer_hidden_dim": at_least(1)}
 
 
 def td_lambda_targets(reward: torch.Tensor, next_value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:

@@ -14,12 +14,14 @@ evaluation is greedy. Shapes as in fmasac.py.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config, gradient_step
+from ..settings import Bound, above, at_least, between
+from .base import EnvSpec, LearnerConfig, RecurrentLearner, gradient_step
 
 
 @dataclass(frozen=True)
@@ -43,10 +45,8 @@ class MADDPGConfig(LearnerConfig):
     logits_reg: float = 1e-3
     """Weight of the mean squared logits in the actor loss (Lowe et al.'s implementation, EPyMARL)."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        check_config(self, {"tau": 0 < self.tau <= 1, "gumbel_temperature": self.gumbel_temperature > 0,
-                            "logits_reg": self.logits_reg >= 0})
+    BOUNDS: ClassVar[dict[str, Bound]] = {"tau": between(0, 1, low_open=True), "gumbel_temperature": above(0),
+                                          "logits_reg": at_least(0)}
 
 
 class JointActionCritic(nn.Module):

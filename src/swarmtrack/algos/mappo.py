@@ -17,13 +17,15 @@ state the rollout started from.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
 from ..nn.sets import SetValue
-from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config, gradient_step
+from ..settings import Bound, above, at_least, between
+from .base import EnvSpec, LearnerConfig, RecurrentLearner, gradient_step
 
 
 @dataclass(frozen=True)
@@ -52,11 +54,9 @@ class MAPPOConfig(LearnerConfig):
     value_norm_beta: float = 0.99999
     """Decay of the running return statistics (ValueNorm)."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        check_config(self, {"gae_lambda": 0 <= self.gae_lambda <= 1, "ppo_epochs": self.ppo_epochs >= 1,
-                            "clip": self.clip > 0, "entropy_coef": self.entropy_coef >= 0,
-                            "huber_delta": self.huber_delta > 0, "value_norm_beta": 0 < self.value_norm_beta < 1})
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "gae_lambda": between(0, 1), "ppo_epochs": at_least(1), "clip": above(0), "entropy_coef": at_least(0),
+        "huber_delta": above(0), "value_norm_beta": between(0, 1, low_open=True, high_open=True)}
 
 
 def gae(reward: torch.Tensor, value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:

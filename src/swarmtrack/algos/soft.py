@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 
-from .base import EnvSpec, LearnerConfig, RecurrentLearner, check_config
+from ..settings import Bound, above, at_least
+from .base import EnvSpec, LearnerConfig, RecurrentLearner
 
 
 @dataclass(frozen=True)
@@ -36,10 +37,8 @@ class SoftConfig(LearnerConfig):
     target_update_interval: int = 200
     """Hard copy of the networks into their targets every this many EPISODES (Table 4)."""
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        check_config(self, {"alpha_lr": self.alpha_lr > 0, "initial_alpha": self.initial_alpha > 0,
-                            "target_update_interval": self.target_update_interval >= 1})
+    BOUNDS: ClassVar[dict[str, Bound]] = {"alpha_lr": above(0), "initial_alpha": above(0),
+                                          "target_update_interval": at_least(1)}
 
 
 class SoftActorCritic(RecurrentLearner):

@@ -10,10 +10,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, ClassVar
 
 from ..errors import SwarmtrackError
-from ..settings import check_fields
+from ..settings import Bound, above, at_least, between, check_fields, one_of
 
 TARGET_MOTIONS = ("straight", "random_turn", "evasive")
 
@@ -71,8 +71,20 @@ class EnvConfig:
     """Robustness tests (ours): each message between UAVs in communication range (a neighbour slot of
     the observation) is lost with this probability at every step, independently. 0: none (default)."""
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        **dict.fromkeys(("map_size", "obs_range", "comm_range", "safe_distance", "uav_speed", "target_speed",
+                         "max_turn_rate", "dt", "boundary_scale"), above(0)),
+        **dict.fromkeys(("n_uavs", "n_targets", "episode_limit", "ser_anneal_episodes"), at_least(1)),
+        "n_actions": at_least(2),
+        "success_steps": at_least(0),  # >= episode_limit is allowed: then no UAV can succeed (bound 0)
+        "target_max_turn_rate": at_least(0),
+        "spawn_fraction": between(0, 1, low_open=True),
+        "message_loss": between(0, 1),
+        "target_motion": one_of(TARGET_MOTIONS),
+    }
+
     def __post_init__(self) -> None:
-        check_fields(self)  # each value in its field's type (numpy scalars, 3.0 from YAML for an int), or an error
+        check_fields(self)  # each value in its field's type and bound (numpy scalars, 3.0 from YAML), or an error
         validate(self)
 
     @property
@@ -92,41 +104,16 @@ PARAMETERS = tuple(f.name for f in fields(EnvConfig))
 
 
 def validate(cfg: EnvConfig) -> None:
-    """Raise ValueError naming the first parameter whose value is impossible (the types are checked
-    first, by ``check_fields``)."""
-    positive = ("map_size", "obs_range", "comm_range", "safe_distance", "uav_speed", "target_speed",
-                "max_turn_rate", "dt", "boundary_scale")
-    for name in positive:
-        if getattr(cfg, name) <= 0:
-            raise SwarmtrackError(f"{name} must be > 0, got {getattr(cfg, name)!r}")
-    if cfg.n_uavs < 1:
-        raise SwarmtrackError(f"n_uavs must be >= 1, got {cfg.n_uavs}")
-    if cfg.n_targets < 1:
-        raise SwarmtrackError(f"n_targets must be >= 1, got {cfg.n_targets}")
-    if cfg.n_actions < 2:
-        raise SwarmtrackError(f"n_actions must be >= 2, got {cfg.n_actions}")
-    if cfg.episode_limit < 1:
-        raise SwarmtrackError(f"episode_limit must be >= 1, got {cfg.episode_limit}")
-    if cfg.success_steps < 0:  # >= episode_limit is allowed: then no UAV can succeed (bound 0)
-        raise SwarmtrackError(f"success_steps must be >= 0, got {cfg.success_steps}")
-    if cfg.ser_anneal_episodes < 1:
-        raise SwarmtrackError(f"ser_anneal_episodes must be >= 1, got {cfg.ser_anneal_episodes}")
-    if cfg.target_max_turn_rate < 0:
-        raise SwarmtrackError(f"target_max_turn_rate must be >= 0, got {cfg.target_max_turn_rate!r}")
+    """Raise SwarmtrackError naming the first parameter whose value is impossible given the others (each
+    field's type and bound are checked first, by ``check_fields``)."""
     if cfg.ser_distance <= cfg.safe_distance:
         raise SwarmtrackError(
             f"ser_distance must be > safe_distance ({cfg.safe_distance}), got {cfg.ser_distance!r}"
         )
-    if not 0 < cfg.spawn_fraction <= 1:
-        raise SwarmtrackError(f"spawn_fraction must be in (0, 1], got {cfg.spawn_fraction!r}")
     if cfg.failure_step < -1:
         raise SwarmtrackError(f"failure_step must be -1 (no failure) or a step >= 0, got {cfg.failure_step}")
     if cfg.failure_step >= 0 and not 1 <= cfg.failed_uavs < cfg.n_uavs:
         raise SwarmtrackError(f"failed_uavs must be between 1 and n_uavs - 1 ({cfg.n_uavs - 1}), got {cfg.failed_uavs}")
-    if not 0 <= cfg.message_loss <= 1:
-        raise SwarmtrackError(f"message_loss must be in [0, 1], got {cfg.message_loss!r}")
-    if cfg.target_motion not in TARGET_MOTIONS:
-        raise SwarmtrackError(f"target_motion must be one of {', '.join(TARGET_MOTIONS)}, got {cfg.target_motion!r}")
 
 
 def _preset(n: int, map_size: float, spawn_fraction: float = 0.25) -> EnvConfig:

@@ -12,11 +12,11 @@ import difflib
 import inspect
 import textwrap
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, ClassVar
 
 from ..env.config import PARAMETERS as ENV_PARAMETERS
 from ..errors import SwarmtrackError
-from ..settings import check_fields
+from ..settings import Bound, above, at_least, check_fields
 
 
 @dataclass(frozen=True)
@@ -56,19 +56,15 @@ class TrainConfig:
     threads: int = 1
     """torch threads for this process (one per worker: measured faster than sharing two cores)."""
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        **dict.fromkeys(("total_steps", "num_envs", "batch_size", "buffer_size", "eval_interval", "eval_episodes",
+                         "checkpoint_interval", "keep_checkpoints", "threads"), at_least(1)),
+        "reward_safe_distance": above(0),  # metres; none: the environment's safe_distance
+        "updates_per_episode": above(0),
+    }
+
     def __post_init__(self) -> None:
         check_fields(self, "train.")
-        positive = ("total_steps", "num_envs", "batch_size", "buffer_size", "eval_interval", "eval_episodes",
-                    "checkpoint_interval", "keep_checkpoints", "threads")
-        for name in positive:
-            value = getattr(self, name)
-            if value < 1:
-                raise SwarmtrackError(f"train.{name} must be a positive integer, got {value!r}")
-        if self.reward_safe_distance is not None and not self.reward_safe_distance > 0:
-            raise SwarmtrackError("train.reward_safe_distance must be > 0 m (or none), "
-                                  f"got {self.reward_safe_distance!r}")
-        if not self.updates_per_episode > 0:
-            raise SwarmtrackError(f"train.updates_per_episode must be > 0, got {self.updates_per_episode!r}")
         if self.batch_size > self.buffer_size:
             raise SwarmtrackError("train.batch_size must not exceed train.buffer_size")
 

@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import torch
 
-from ..settings import Bound, above, at_least
+from ..settings import Bound, above, at_least, between
 from .base import EnvSpec, LearnerConfig, RecurrentLearner
 
 
@@ -37,8 +37,10 @@ class SoftConfig(LearnerConfig):
     target_update_interval: int = 200
     """Hard copy of the networks into their targets every this many EPISODES (Table 4)."""
 
-    BOUNDS: ClassVar[dict[str, Bound]] = {"alpha_lr": above(0), "initial_alpha": above(0),
-                                          "target_update_interval": at_least(1)}
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "alpha_lr": above(0), "initial_alpha": above(0), "target_update_interval": at_least(1),
+        # a categorical policy's entropy lies in [0, log N_a]: a target above it could never be met
+        "target_entropy_fraction": between(0, 1, low_open=True)}
 
 
 class SoftActorCritic(RecurrentLearner):

@@ -496,7 +496,9 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
              "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
              "a 10v10 FMASAC run is 75 to 200 minutes of a quiet core here (`docs/speed.md`), and runs are ranked "
              "FMASAC and MAPPO first, then the rest. `results/REPORT.md` has the same table for the paper's "
-             "settings.", "",
+             "settings. Our targets tracked are distinct targets, each counted once however many UAVs hold it; the "
+             "paper's equal its success rate times n in every row of its Table 5, a count of successful UAVs, so "
+             "they say nothing of how many distinct targets its UAVs held.", "",
              "| scenario | learner | setting | seeds | success [95% CI] | paper | targets tracked | paper | return | "
              "paper | bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for size in SIZES[1:]:

@@ -498,7 +498,12 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
              "FMASAC and MAPPO first, then the rest. `results/REPORT.md` has the same table for the paper's "
              "settings. Our targets tracked are distinct targets, each counted once however many UAVs hold it; the "
              "paper's equal its success rate times n in every row of its Table 5, a count of successful UAVs, so "
-             "they say nothing of how many distinct targets its UAVs held.", "",
+             "they say nothing of how many distinct targets its UAVs held. Its FMASAC returns are about half our "
+             "oracle's on each size (" + ", ".join(
+                 f"{PAPER_TABLE5[size]['fmasac'][0] / record[record_key('oracle', size)]['return']:.2f} on {size}"
+                 for size in SIZES) + "), near what a reward of half our scale would give a policy that tracks "
+             "nearly every target, so read returns against the other rows here rather than against the paper's.",
+             "",
              "| scenario | learner | setting | seeds | success [95% CI] | paper | targets tracked | paper | return | "
              "paper | bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for size in SIZES[1:]:

@@ -3,6 +3,7 @@
     python scripts/tracking_behaviour.py train     # the ladder's 1v1 runs (resumable, niced)
     python scripts/tracking_behaviour.py table     # results/tracking_behaviour.md
     python scripts/tracking_behaviour.py sizes     # results/tracking_behaviour_sizes.md (5v5 and 10v10)
+    python scripts/tracking_behaviour.py sharing   # results/tracker_sharing.md: what the reward pays for sharing
 
 Every number comes from the same held-out episodes (evaluation seed 12345, 100 episodes) as the
 learning ablation, with learned policies acting on their most likely action. Per UAV-step, "tracking"
@@ -13,7 +14,9 @@ by hand. ``sizes`` does the same on 5v5 and 10v10 for the policies of ``scripts/
 (the 3v3 policy zero-shot, fine-tuned and size-specific runs, each at its latest checkpoint), all on the
 standard preset, whatever environment settings a run trained with; it keeps every measurement in
 ``results/tracking_behaviour_sizes.json`` with the SHA-256 of its checkpoint, so the table outlives the
-run folders.
+run folders. ``sharing`` measures one switch of one hand rule on the three sizes: the tracker with and
+without ``shadow`` (a UAV with no target of its own follows the one it saw last, a teammate's
+included), so that the reward's price for two UAVs on one target is seen with nothing learned.
 """
 
 from __future__ import annotations
@@ -220,11 +223,33 @@ def train() -> None:
             subprocess.run(["nice", "-n", "19", *cmd], stdout=log, stderr=subprocess.STDOUT, check=False)
 
 
+def sharing() -> None:
+    """results/tracker_sharing.md: the tracker with and without shadowing, on 3v3, 5v5 and 10v10."""
+    from swarmtrack.env import make_config
+    from swarmtrack.io import atomic_write_bytes
+    from swarmtrack.policies.tracker import TrackerPolicy
+
+    lines = ["# What the reward pays for two UAVs on one target", "",
+             "Made by `python scripts/tracking_behaviour.py sharing`, with the columns of `tracking_behaviour.md`, "
+             "on the standard presets' held-out episodes (seed 12345, 100 episodes). One hand rule, one switch: "
+             "the tracker as the package ships it (`shadow`: a UAV with no target of its own follows the one it "
+             "saw last, a teammate's included), and the same rule without it (such a UAV searches instead). "
+             "`return` is the standard reward, whose 400 m pair penalty charges both UAVs of a pair.", ""]
+    for size in ("3v3", "5v5", "10v10"):
+        cfg = make_config(size)
+        rows = [(f"tracker{'' if shadow else ', shadow off'}", "",
+                 measure(TrackerPolicy(cfg, seed=0, shadow=shadow), cfg)) for shadow in (True, False)]
+        lines += markdown(size, rows)
+    out = ROOT.parent / "results" / "tracker_sharing.md"
+    atomic_write_bytes(out, "\n".join(lines).encode())
+    print("\n".join(lines))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["train", "table", "sizes"])
+    ap.add_argument("stage", choices=["train", "table", "sizes", "sharing"])
     args = ap.parse_args()
-    {"train": train, "table": table, "sizes": sizes}[args.stage]()
+    {"train": train, "table": table, "sizes": sizes, "sharing": sharing}[args.stage]()
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from dataclasses import dataclass
 from typing import ClassVar  # at module top: dataclasses look ClassVar up in the module's names
 
 import numpy as np
@@ -97,9 +98,6 @@ def test_train_names_the_real_swarm_warns_before_the_first_update_and_its_bar_en
 def test_build_checks_every_field_by_its_declared_type():
     """build's one check is the config's own __post_init__, which starts with check_fields, as every
     config class of the package does."""
-    from dataclasses import dataclass
-
-    from swarmtrack.settings import check_fields
     from swarmtrack.train.config import build
 
     @dataclass(frozen=True)
@@ -161,8 +159,7 @@ BOUND_TIES = {(TrainConfig, "buffer_size"): {"batch_size": 1}}
 def test_every_bound_is_checked_at_both_ends_with_one_line_naming_the_field(cls):
     """Brute force over every BOUNDS entry of every config class: a value just past each closed end, and
     exactly at each open end, is refused in a line naming the field and the allowed values; a value just
-    inside is taken. A bound with no field (a typo) is a TypeError, which is a bug, not bad input."""
-
+    inside is taken."""
     prefix = "train." if cls is TrainConfig else ""
     for name, bound in bounds_of(cls).items():
         if bound.choices:
@@ -185,9 +182,6 @@ def test_every_bound_is_checked_at_both_ends_with_one_line_naming_the_field(cls)
 
 
 def test_a_bound_that_names_no_field_is_a_bug_not_bad_input():
-    from dataclasses import dataclass
-
-
     @dataclass(frozen=True)
     class Settings:
         rate: float = 1.0
@@ -201,9 +195,6 @@ def test_a_bound_that_names_no_field_is_a_bug_not_bad_input():
 
 
 def test_a_subclass_bound_replaces_its_base_and_none_passes_every_bound():
-    from dataclasses import dataclass
-
-
     @dataclass(frozen=True)
     class Base:
         rate: float | None = 1.0
@@ -223,3 +214,4 @@ def test_a_subclass_bound_replaces_its_base_and_none_passes_every_bound():
     with pytest.raises(ValueError, match="^count must be >= 1, got 0$"):
         Child(count=0)  # the base's bound still holds
     assert str(between(0, 1, low_open=True, high_open=True)) == "in (0, 1)" and str(above(0.5)) == "> 0.5"
+    assert str(Bound(high=2, high_open=True)) == "< 2" and str(Bound(high=2)) == "<= 2"

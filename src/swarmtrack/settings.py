@@ -10,6 +10,7 @@ failure is a :class:`~swarmtrack.errors.SwarmtrackError` naming the field.
 
 from __future__ import annotations
 
+import functools
 import math
 import types
 import typing
@@ -88,6 +89,8 @@ class Bound:
             return f"one of {', '.join(self.choices)}"
         if self.high is None:
             return f"{'>' if self.low_open else '>='} {self.low:g}"
+        if self.low is None:
+            return f"{'<' if self.high_open else '<='} {self.high:g}"
         return f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
 
 
@@ -110,22 +113,29 @@ def one_of(choices: tuple[str, ...]) -> Bound:
     return Bound(choices=tuple(choices))
 
 
+@functools.cache
 def bounds_of(cls: type) -> dict[str, Bound]:
-    """The ``BOUNDS`` of a config class and of its bases, a subclass's entry winning."""
+    """The ``BOUNDS`` of a config class and of its bases, a subclass's entry winning (worked out once per
+    class; read it, do not change it)."""
     out: dict[str, Bound] = {}
     for klass in reversed(cls.__mro__):
         out.update(vars(klass).get("BOUNDS", {}))
+    unknown = set(out) - {f.name for f in fields(cls)}
+    if unknown:  # a typo in BOUNDS would silently check nothing
+        raise TypeError(f"{cls.__name__}.BOUNDS names no field: {', '.join(sorted(unknown))}")
     return out
+
+
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
 
 
 def check_fields(instance: Any, prefix: str = "") -> None:
     """Check and convert every field of a (possibly frozen) dataclass instance by its declared type, then
     check it against its ``Bound``; ``prefix`` goes before the field's name in messages (``train.``)."""
     cls = type(instance)
-    hints, bounds = typing.get_type_hints(cls), bounds_of(cls)
-    unknown = set(bounds) - {f.name for f in fields(instance)}
-    if unknown:  # a typo in BOUNDS would silently check nothing
-        raise TypeError(f"{cls.__name__}.BOUNDS names no field: {', '.join(sorted(unknown))}")
+    hints, bounds = _field_types(cls), bounds_of(cls)
     for f in fields(instance):
         value = typed_value(prefix + f.name, getattr(instance, f.name), hints[f.name])
         if f.name in bounds:

@@ -110,7 +110,7 @@ def validate(cfg: EnvConfig) -> None:
         raise SwarmtrackError(
             f"ser_distance must be > safe_distance ({cfg.safe_distance}), got {cfg.ser_distance!r}"
         )
-    if cfg.failure_step < -1:
+    if cfg.failure_step < -1:  # a bound of one field, written out so that its line says what -1 means
         raise SwarmtrackError(f"failure_step must be -1 (no failure) or a step >= 0, got {cfg.failure_step}")
     if cfg.failure_step >= 0 and not 1 <= cfg.failed_uavs < cfg.n_uavs:
         raise SwarmtrackError(f"failed_uavs must be between 1 and n_uavs - 1 ({cfg.n_uavs - 1}), got {cfg.failed_uavs}")

@@ -4,6 +4,7 @@
     python scripts/tracking_behaviour.py table     # results/tracking_behaviour.md
     python scripts/tracking_behaviour.py sizes     # results/tracking_behaviour_sizes.md (5v5 and 10v10)
     python scripts/tracking_behaviour.py sharing   # results/tracker_sharing.md: what the reward pays for sharing
+    python scripts/tracking_behaviour.py terms     # results/return_terms.md: where each policy's return comes from
 
 Every number comes from the same held-out episodes (evaluation seed 12345, 100 episodes) as the
 learning ablation, with learned policies acting on their most likely action. Per UAV-step, "tracking"
@@ -16,7 +17,10 @@ standard preset, whatever environment settings a run trained with; it keeps ever
 ``results/tracking_behaviour_sizes.json`` with the SHA-256 of its checkpoint, so the table outlives the
 run folders. ``sharing`` measures one switch of one hand rule on the three sizes: the tracker with and
 without ``shadow`` (a UAV with no target of its own follows the one it saw last, a teammate's
-included), so that the reward's price for two UAVs on one target is seen with nothing learned.
+included), so that the reward's price for two UAVs on one target is seen with nothing learned. ``terms``
+splits each policy's return into the reward's terms (tracking, the pair penalty, and how much of that is
+paid while the UAV tracks, the boundary), for the references, that tracker switch, the exported 3v3
+policy and the size-specific runs on disk, kept in ``results/return_terms.json`` as ``sizes`` keeps its own.
 """
 
 from __future__ import annotations
@@ -93,11 +97,11 @@ COLUMNS = (("success", "success", 3), ("targets", "targets tracked", 2), ("retur
            ("near_share", "share of tracking steps with a teammate within 400 m", 2))
 
 
-def markdown(title: str, rows: list[tuple[str, str, dict[str, float]]]) -> list[str]:
-    head = "| policy | seeds | " + " | ".join(c[1] for c in COLUMNS) + " |"
-    lines = [f"## {title}", "", head, "|" + "---|" * (len(COLUMNS) + 2)]
+def markdown(title: str, rows: list[tuple[str, str, dict[str, float]]], columns=COLUMNS) -> list[str]:
+    head = "| policy | seeds | " + " | ".join(c[1] for c in columns) + " |"
+    lines = [f"## {title}", "", head, "|" + "---|" * (len(columns) + 2)]
     for label, seeds, s in rows:
-        cells = " | ".join("" if np.isnan(s[k]) else f"{s[k]:.{d}f}" for k, _, d in COLUMNS)
+        cells = " | ".join("" if np.isnan(s[k]) else f"{s[k]:.{d}f}" for k, _, d in columns)
         lines.append(f"| {label} | {seeds} | {cells} |")
     return lines + [""]
 
@@ -194,17 +198,22 @@ def write_sizes(record: dict[str, dict], labels: list[str]) -> None:
              "`transfer_sizes.md`). Rows measured before the record began, whose run folders were gone by then, "
              "are carried at the precision this table printed them.", ""]
     for size in ("5v5", "10v10"):
-        rows = []
-        for label in labels:
-            entries = [e for e in record.values() if e["label"] == label and e["scenario"] == size]
-            if not entries:
-                continue
-            weights = [max(len(e["seeds"]), 1) for e in entries]
-            stats = {k: float(np.average([e["stats"][k] for e in entries], weights=weights)) for k, _, _ in COLUMNS}
-            rows.append((label, " ".join(str(s) for s in sorted(s for e in entries for s in e["seeds"])), stats))
-        lines += markdown(size, rows)
+        lines += markdown(size, record_rows(record, labels, size, COLUMNS))
     atomic_write_bytes(SIZES_TABLE, "\n".join(lines).encode())
     print("\n".join(lines))
+
+
+def record_rows(record: dict[str, dict], labels: list[str], size: str, columns) -> list[tuple[str, str, dict]]:
+    """A row per label measured on the size: the seeds, and each column's mean weighted by seeds."""
+    rows = []
+    for label in labels:
+        entries = [e for e in record.values() if e["label"] == label and e["scenario"] == size]
+        if not entries:
+            continue
+        weights = [max(len(e["seeds"]), 1) for e in entries]
+        stats = {k: float(np.average([e["stats"][k] for e in entries], weights=weights)) for k, _, _ in columns}
+        rows.append((label, " ".join(str(s) for s in sorted(s for e in entries for s in e["seeds"])), stats))
+    return rows
 
 
 def train() -> None:
@@ -245,11 +254,90 @@ def sharing() -> None:
     print("\n".join(lines))
 
 
+TERMS_RECORD = ROOT.parent / "results" / "return_terms.json"
+TERM_COLUMNS = (("success", "success", 3), ("targets", "targets tracked", 2), ("return", "return", 0),
+                ("tracking", "tracking reward", 0), ("pair", "pair penalty", 0),
+                ("pair_tracking", "of it, paid while the UAV tracks", 0), ("boundary", "boundary penalty", 0))
+SHADOW_OFF = "tracker, shadow off"
+TERM_REFERENCES = ("greedy", "tracker", SHADOW_OFF, "oracle")
+
+
+def return_terms(policy, cfg) -> dict[str, float]:
+    """Success, targets, return, and the return's terms: per episode, summed over steps and UAVs, then the
+    mean over the held-out episodes. Evaluation has no SER bonus, so the terms add up to the return."""
+    from swarmtrack.eval import EVAL_SEED, run_episodes
+
+    sums = {k: 0.0 for k in ("tracking", "pair", "pair_tracking", "boundary")}
+
+    def add(info):  # each term [B, n] -> its sum over UAVs, [B]
+        sums["tracking"] = sums["tracking"] + info["tracking"].sum(-1)
+        sums["pair"] = sums["pair"] + info["collision"].sum(-1)
+        sums["pair_tracking"] = sums["pair_tracking"] + np.where(info["tracked"], info["collision"], 0.0).sum(-1)
+        sums["boundary"] = sums["boundary"] + info["boundary"].sum(-1)
+
+    metrics = run_episodes(policy, cfg, episodes=100, seed=EVAL_SEED, on_step=add)
+    return {"success": metrics.success_rate, "targets": float(metrics.tracked_targets.mean()),
+            "return": float(metrics.returns.mean()), **{k: float(np.mean(v)) for k, v in sums.items()}}
+
+
+def terms() -> None:
+    """results/return_terms.md: measure what the record lacks (or holds for another checkpoint), then write it."""
+    import transfer
+
+    from swarmtrack.env import make_config
+    from swarmtrack.policies.tracker import TrackerPolicy
+    from swarmtrack.train import RunSpec
+    from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
+
+    def stats(policy_of, cfg):
+        return lambda: {"stats": return_terms(policy_of(cfg), cfg)}
+
+    record = transfer.EvaluationRecord(TERMS_RECORD)
+    references = {name: (lambda cfg: TrackerPolicy(cfg, seed=0, shadow=False)) if name == SHADOW_OFF
+                  else transfer.reference_policy(name) for name in TERM_REFERENCES}
+    for size in ("3v3", "5v5", "10v10"):
+        cfg = make_config(size)
+        for name, make in references.items():
+            record.keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": []},
+                        stats(make, cfg))
+        for label, folder, sz in transfer.size_policies():
+            ckpt, spec = latest_checkpoint(folder), RunSpec.load(folder)
+            if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or ckpt is None:
+                continue  # the paper's settings track nothing
+            if checkpoint_steps(ckpt) < spec.train.total_steps:
+                continue  # a run still training, or stopped short of its budget
+            record.keep(transfer.record_key(folder, size),
+                        {"label": label, "scenario": size, "seeds": [spec.seed],
+                         "sha256": checkpoint_digest(ckpt)}, stats(transfer.trained_policy(folder), cfg))
+    write_terms(record.entries)
+
+
+def write_terms(record: dict[str, dict]) -> None:
+    import transfer
+
+    from swarmtrack.io import atomic_write_bytes
+
+    labels = [*TERM_REFERENCES, *transfer.LEARNED_SIZE_LABELS]
+    lines = ["# Where the return comes from", "",
+             "Made by `python scripts/tracking_behaviour.py terms` from `results/return_terms.json`, its record of "
+             "every measurement (with the SHA-256 of the checkpoint), on the standard presets' held-out episodes "
+             "(seed 12345, 100 episodes), learned policies on their most likely action at their latest checkpoint. "
+             "Each term is summed over the steps and UAVs of an episode and averaged over the episodes; with no SER "
+             "bonus in evaluation, tracking + pair penalty + boundary penalty is the return. The pair penalty is "
+             "the standard 400 m one, whatever reach a run trained with; `of it, paid while the UAV tracks` is the "
+             "part charged to UAVs with a target in range at that step. Learned rows are the mean over the seeds "
+             "on disk when the record was made; `transfer_sizes.md` has every seed.", ""]
+    for size in ("3v3", "5v5", "10v10"):
+        lines += markdown(size, record_rows(record, labels, size, TERM_COLUMNS), TERM_COLUMNS)
+    atomic_write_bytes(TERMS_RECORD.with_suffix(".md"), "\n".join(lines).encode())
+    print("\n".join(lines))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["train", "table", "sizes", "sharing"])
+    ap.add_argument("stage", choices=["train", "table", "sizes", "sharing", "terms"])
     args = ap.parse_args()
-    {"train": train, "table": table, "sizes": sizes, "sharing": sharing}[args.stage]()
+    {"train": train, "table": table, "sizes": sizes, "sharing": sharing, "terms": terms}[args.stage]()
 
 
 if __name__ == "__main__":

@@ -144,3 +144,18 @@ def test_a_record_cut_short_is_one_line_and_status_2_and_is_left_as_it_was(scrip
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "robustness.json is not valid JSON" in err and "line " in err
     assert (results / "robustness.json").read_text() == cut and not scored
+
+
+def test_return_terms_add_up_and_the_committed_table_is_what_its_record_makes(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))
+    behaviour = load_script("tracking_behaviour")
+    from swarmtrack.env import make_config
+    from swarmtrack.policies import make_policy
+
+    cfg = make_config("3v3")
+    terms = behaviour.return_terms(make_policy("tracker", cfg, seed=0), cfg)
+    assert terms["tracking"] + terms["pair"] + terms["boundary"] == pytest.approx(terms["return"])
+    assert terms["pair"] <= terms["pair_tracking"] <= 0.0 < terms["tracking"]
+    monkeypatch.setattr(behaviour, "TERMS_RECORD", tmp_path / "return_terms.json")
+    behaviour.write_terms(json.loads((RESULTS / "return_terms.json").read_text()))
+    assert (tmp_path / "return_terms.md").read_text() == (RESULTS / "return_terms.md").read_text()

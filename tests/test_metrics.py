@@ -67,3 +67,19 @@ def test_episode_metrics_means():
     assert m.returns.tolist() == [100.0, -100.0]
     assert m.mean_uav_target_distance == pytest.approx(150.0)
     assert m.mean_uav_uav_distance == pytest.approx(300.0)
+
+
+def test_run_episodes_hands_each_step_to_on_step_and_the_terms_add_up_to_the_return():
+    # Evaluation has no SER bonus, so each episode's return is its tracking, collision and boundary terms
+    # summed over steps and UAVs (docs/model.md, "Team reward").
+    from swarmtrack.eval import run_episodes
+    from swarmtrack.policies import make_policy
+
+    seen = []
+    metrics = run_episodes(make_policy("greedy", CFG), CFG, episodes=6, on_step=seen.append)
+    assert len(seen) == CFG.episode_limit
+    assert [info["t"] for info in seen] == list(range(1, CFG.episode_limit + 1))
+    terms = sum((info["tracking"] + info["collision"] + info["boundary"]).sum(-1) for info in seen)
+    np.testing.assert_allclose(terms, metrics.returns, rtol=1e-9, atol=1e-9)
+    assert all(np.all(info["kappa"] == 0.0) for info in seen)
+    assert np.any(terms != terms[0])  # six different episodes, not one repeated

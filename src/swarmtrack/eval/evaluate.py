@@ -6,6 +6,7 @@ evaluation episode repeats a training one whatever the two seeds are. SER weight
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -27,8 +28,12 @@ MAX_EPISODES = 100_000
 
 
 def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int = EVAL_SEED,
-                 progress: bool = False) -> EpisodeMetrics:
-    """`episodes` evaluation episodes stepped together in one batch; their metrics."""
+                 progress: bool = False, on_step: Callable[[dict[str, Any]], None] | None = None) -> EpisodeMetrics:
+    """`episodes` evaluation episodes stepped together in one batch; their metrics.
+
+    ``on_step``, if given, receives each step's ``info`` (its reward terms per env and UAV, among others:
+    docs/environment.md), for statistics the metrics do not keep.
+    """
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise SwarmtrackError(f"episodes must be a positive integer, got {episodes!r}")
     if episodes > MAX_EPISODES:  # one batch: every episode's state and per-step traces are held at once
@@ -45,6 +50,8 @@ def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int 
         actions = policy.act(obs, _world(env, policy))
         obs, reward, _, _, info = env.step(actions)
         recorder.record(env, reward, info)
+        if on_step is not None:
+            on_step(info)
     return recorder.summary()
 
 

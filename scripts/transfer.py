@@ -445,9 +445,9 @@ def write_sizes(record: dict[str, dict]) -> None:
              "(the pair penalty only within 1 m; SER's reference distance moves with it), \"with the pair penalty "
              "within D m\" with `safe_distance=D` or `reward_safe_distance=D` (the same training, the reach in the "
              "training reward only), and each is evaluated, like every row, on the standard size, whose "
-             "reward keeps the 400 m penalty (`collision_penalty.png` plots success against targets as the reach "
-             "shrinks). The 5v5 policy trained without the penalty (seed 2) is also shown unchanged "
-             "on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
+             "reward keeps the 400 m penalty (`collision_penalty.png` plots success against targets, and against "
+             "return, as the reach shrinks). The 5v5 policy trained without the penalty (seed 2) is also shown "
+             "unchanged on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
              "`batch_size=10 safe_distance=1 use_ser=false`), and likewise from the 5v5 policies trained with the "
              "penalty within 100 m (with `batch_size=10 reward_safe_distance=100 use_ser=false`: the reach in the "
              "training reward only). "
@@ -623,40 +623,45 @@ def penalty_points(record: dict[str, dict], learner: str, size: str) -> list[tup
 
 
 def write_penalty_figure(record: dict[str, dict], dest: Path | None = None) -> None:
-    """Success against distinct targets on 5v5 and 10v10 as the pair penalty's reach shrinks in training:
-    each learner a line from 400 m (the defaults) to 1 m (none), each seed a dot, the tracker and oracle
-    beside them."""
+    """Success against distinct targets (top) and against the standard return (bottom) on 5v5 and 10v10 as the
+    pair penalty's reach shrinks in training: each learner a line from 400 m (the defaults) to 1 m (none), each
+    seed a dot, the tracker and oracle beside them."""
     from matplotlib.figure import Figure
 
     dest = RESULTS / "collision_penalty.png" if dest is None else dest
-    fig = Figure(figsize=(10.0, 4.6), dpi=120)
-    axes = fig.subplots(1, 2)
-    for ax, size in zip(axes, SIZES[1:], strict=True):
-        for learner, colour, offset, align in (("FMASAC", "tab:blue", (8, -4), "left"),
-                                               ("MAPPO", "tab:orange", (-8, -4), "right")):
-            points = penalty_points(record, learner, size)
-            xs = [np.mean([r["targets"] for r in done]) for _, done in points]
-            ys = [np.mean([r["success"] for r in done]) for _, done in points]
-            ax.plot(xs, ys, "-o", color=colour, label=f"{learner} (mean over seeds)")
-            for i, ((reach, done), x, y) in enumerate(zip(points, xs, ys, strict=True)):
-                ax.plot([r["targets"] for r in done], [r["success"] for r in done], ".", color=colour, alpha=0.4)
-                # every other label a line higher: neighbouring reaches can share a success rate
-                ax.annotate(f"{reach} m" if reach > 1 else "none", (x, y), textcoords="offset points",
-                            xytext=(offset[0], offset[1] + 10 * (i % 2)), ha=align, fontsize=8, color=colour)
-        for ref, marker in (("tracker", "s"), ("oracle", "*")):
-            entry = record.get(record_key(ref, size))
-            if entry:
-                ax.plot(entry["targets"], entry["success"], marker, color="grey", ms=9, label=ref)
-        m = int(size.split("v")[1])
-        ax.set_xlim(0, m)
-        ax.set_ylim(0.4, 1.02)
-        ax.set_xlabel(f"distinct targets tracked (of {m})")
-        ax.set_title(f"{size}: the pair penalty's reach in training")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("held-out success rate")
-    handles, labels = axes[0].get_legend_handles_labels()
+    fig = Figure(figsize=(10.0, 8.4), dpi=120)
+    axes = fig.subplots(2, 2)
+    for row, (key, what) in enumerate((("targets", "distinct targets tracked"),
+                                       ("return", "return under the standard reward"))):
+        for ax, size in zip(axes[row], SIZES[1:], strict=True):
+            for learner, colour, offset, align in (("FMASAC", "tab:blue", (8, -4), "left"),
+                                                   ("MAPPO", "tab:orange", (-8, -4), "right")):
+                points = penalty_points(record, learner, size)
+                xs = [np.mean([r[key] for r in done]) for _, done in points]
+                ys = [np.mean([r["success"] for r in done]) for _, done in points]
+                ax.plot(xs, ys, "-o", color=colour, label=f"{learner} (mean over seeds)")
+                for i, ((reach, done), x, y) in enumerate(zip(points, xs, ys, strict=True)):
+                    ax.plot([r[key] for r in done], [r["success"] for r in done], ".", color=colour, alpha=0.4)
+                    # every other label a line higher: neighbouring reaches can share a success rate
+                    ax.annotate(f"{reach} m" if reach > 1 else "none", (x, y), textcoords="offset points",
+                                xytext=(offset[0], offset[1] + 10 * (i % 2)), ha=align, fontsize=8, color=colour)
+            for ref, marker in (("tracker", "s"), ("oracle", "*")):
+                entry = record.get(record_key(ref, size))
+                if entry:
+                    ax.plot(entry[key], entry["success"], marker, color="grey", ms=9, label=ref)
+            m = int(size.split("v")[1])
+            if key == "targets":
+                ax.set_xlim(0, m)
+            else:
+                ax.set_xlim(left=0)
+            ax.set_ylim(0.4, 1.02)
+            ax.set_xlabel(f"{what} (of {m})" if key == "targets" else what)
+            ax.set_title(f"{size}: the pair penalty's reach in training")
+            ax.grid(alpha=0.3)
+        axes[row][0].set_ylabel("held-out success rate")
+    handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(dest)
     print(f"wrote {dest}")
 

@@ -101,7 +101,8 @@ def markdown(title: str, rows: list[tuple[str, str, dict[str, float]]], columns=
     head = "| policy | seeds | " + " | ".join(c[1] for c in columns) + " |"
     lines = [f"## {title}", "", head, "|" + "---|" * (len(columns) + 2)]
     for label, seeds, s in rows:
-        cells = " | ".join("" if np.isnan(s[k]) else f"{s[k]:.{d}f}" for k, _, d in columns)
+        # + 0.0: a small negative rounds to 0, not -0
+        cells = " | ".join("" if np.isnan(s[k]) else f"{round(s[k], d) + 0.0:.{d}f}" for k, _, d in columns)
         lines.append(f"| {label} | {seeds} | {cells} |")
     return lines + [""]
 
@@ -256,28 +257,21 @@ def sharing() -> None:
 
 TERMS_RECORD = ROOT.parent / "results" / "return_terms.json"
 TERM_COLUMNS = (("success", "success", 3), ("targets", "targets tracked", 2), ("return", "return", 0),
-                ("tracking", "tracking reward", 0), ("pair", "pair penalty", 0),
-                ("pair_tracking", "of it, paid while the UAV tracks", 0), ("boundary", "boundary penalty", 0))
+                ("tracking", "tracking reward", 0), ("collision", "pair penalty", 0),
+                ("collision_tracking", "of it, paid while the UAV tracks", 0), ("boundary", "boundary penalty", 0))
 SHADOW_OFF = "tracker, shadow off"
 TERM_REFERENCES = ("greedy", "tracker", SHADOW_OFF, "oracle")
 
 
 def return_terms(policy, cfg) -> dict[str, float]:
-    """Success, targets, return, and the return's terms: per episode, summed over steps and UAVs, then the
-    mean over the held-out episodes. Evaluation has no SER bonus, so the terms add up to the return."""
-    from swarmtrack.eval import EVAL_SEED, run_episodes
+    """Success, targets, return, and the return's terms (``swarmtrack.eval.RewardTerms``) on the held-out
+    episodes."""
+    from swarmtrack.eval import EVAL_SEED, RewardTerms, run_episodes
 
-    sums = {k: 0.0 for k in ("tracking", "pair", "pair_tracking", "boundary")}
-
-    def add(info):  # each term [B, n] -> its sum over UAVs, [B]
-        sums["tracking"] = sums["tracking"] + info["tracking"].sum(-1)
-        sums["pair"] = sums["pair"] + info["collision"].sum(-1)
-        sums["pair_tracking"] = sums["pair_tracking"] + np.where(info["tracked"], info["collision"], 0.0).sum(-1)
-        sums["boundary"] = sums["boundary"] + info["boundary"].sum(-1)
-
-    metrics = run_episodes(policy, cfg, episodes=100, seed=EVAL_SEED, on_step=add)
+    terms = RewardTerms()
+    metrics = run_episodes(policy, cfg, episodes=100, seed=EVAL_SEED, on_step=terms)
     return {"success": metrics.success_rate, "targets": float(metrics.tracked_targets.mean()),
-            "return": float(metrics.returns.mean()), **{k: float(np.mean(v)) for k, v in sums.items()}}
+            "return": float(metrics.returns.mean()), **terms.means()}
 
 
 def terms() -> None:

@@ -154,8 +154,8 @@ def test_return_terms_add_up_and_the_committed_table_is_what_its_record_makes(tm
 
     cfg = make_config("3v3")
     terms = behaviour.return_terms(make_policy("tracker", cfg, seed=0), cfg)
-    assert terms["tracking"] + terms["pair"] + terms["boundary"] == pytest.approx(terms["return"])
-    assert terms["pair"] <= terms["pair_tracking"] <= 0.0 < terms["tracking"]
+    assert terms["tracking"] + terms["collision"] + terms["boundary"] == pytest.approx(terms["return"])
+    assert terms["collision"] <= terms["collision_tracking"] <= 0.0 < terms["tracking"]
     monkeypatch.setattr(behaviour, "TERMS_RECORD", tmp_path / "return_terms.json")
     behaviour.write_terms(json.loads((RESULTS / "return_terms.json").read_text()))
     assert (tmp_path / "return_terms.md").read_text() == (RESULTS / "return_terms.md").read_text()

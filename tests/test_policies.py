@@ -99,6 +99,10 @@ def test_evaluate_record_matches_the_interface():
     ep = rec["per_episode"][0]
     assert set(ep) == {"return", "uav_tracking_steps", "tracked_targets"} and len(ep["uav_tracking_steps"]) == 3
     assert rec["mean_return"] == pytest.approx(np.mean([e["return"] for e in rec["per_episode"]]))
+    terms = rec["reward_terms"]
+    assert set(terms) == {"tracking", "collision", "boundary", "collision_tracking"}
+    assert terms["tracking"] + terms["collision"] + terms["boundary"] == pytest.approx(rec["mean_return"])
+    assert terms["collision"] <= terms["collision_tracking"] <= 0.0 < terms["tracking"]
     # the same seed gives the same record; evaluation never reuses a training episode
     again = evaluate(make_policy("greedy", cfg), cfg, scenario="3v3", overrides={}, policy_name="greedy",
                      episodes=5, seed=7)

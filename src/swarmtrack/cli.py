@@ -126,10 +126,12 @@ def cmd_evaluate(args) -> int:
                                        progress=sys.stderr.isatty())
     result["provenance"] = provenance()
     atomic_write_json(out, result)
+    terms = result["reward_terms"]
     print(f"{name} on {scenario} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "
           f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
-          f"± {result['return_std']:.1f}")
+          f"± {result['return_std']:.1f} (tracking {terms['tracking']:.1f}, collision {terms['collision']:.1f}, "
+          f"boundary {terms['boundary']:.1f})")
     print(f"wrote {out}")
     if args.violins:
         plot_test_episodes(metrics.traces(), cfg, args.violins, f"Figure 9: {name} on {scenario}, seed {seed}")

@@ -27,6 +27,26 @@ def _world(env: VectorTrackingEnv, policy: Policy) -> dict[str, Any] | None:
 MAX_EPISODES = 100_000
 
 
+class RewardTerms:
+    """An ``on_step`` hook for :func:`run_episodes`: each episode's reward terms summed over its steps and
+    UAVs (docs/model.md, "Reward"). ``tracking``, ``collision`` and ``boundary`` add up to the return
+    (evaluation has no SER bonus); ``collision_tracking`` is the part of ``collision`` charged to UAVs with
+    a target in sensing range at that step."""
+
+    def __init__(self):
+        self.sums: dict[str, np.ndarray] = {}
+
+    def __call__(self, info: dict[str, Any]) -> None:
+        parts = {"tracking": info["tracking"], "collision": info["collision"], "boundary": info["boundary"],
+                 "collision_tracking": np.where(info["tracked"], info["collision"], 0.0)}
+        for name, per_uav in parts.items():  # [B, n] -> [B]
+            self.sums[name] = self.sums.get(name, 0.0) + per_uav.sum(-1)
+
+    def means(self) -> dict[str, float]:
+        """Each term's mean over the episodes."""
+        return {name: float(np.mean(per_episode)) for name, per_episode in self.sums.items()}
+
+
 def run_episodes(policy: Policy, cfg: EnvConfig, episodes: int = 100, seed: int = EVAL_SEED,
                  progress: bool = False, on_step: Callable[[dict[str, Any]], None] | None = None) -> EpisodeMetrics:
     """`episodes` evaluation episodes stepped together in one batch; their metrics.
@@ -83,7 +103,8 @@ def evaluate_metrics(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides
                      episodes: int = 100, seed: int = EVAL_SEED, deterministic: bool = True,
                      progress: bool = False) -> tuple[dict[str, Any], EpisodeMetrics]:
     """:func:`evaluate`'s record and the per-step metrics behind it (for distance figures)."""
-    m = run_episodes(policy, cfg, episodes=episodes, seed=seed, progress=progress)
+    terms = RewardTerms()
+    m = run_episodes(policy, cfg, episodes=episodes, seed=seed, progress=progress, on_step=terms)
     return {
         "scenario": scenario,
         "overrides": dict(overrides),
@@ -93,6 +114,7 @@ def evaluate_metrics(policy: Policy, cfg: EnvConfig, *, scenario: str, overrides
         "deterministic": bool(deterministic),
         "mean_return": float(m.returns.mean()),
         "return_std": float(m.returns.std()),
+        "reward_terms": terms.means(),
         "success_rate": m.success_rate,
         "tracked_targets": float(m.tracked_targets.mean()),
         "reachability_bound": m.reachability_bound,

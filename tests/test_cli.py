@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from swarmtrack.cli import main
+from swarmtrack.cli import main, terms_text
 
 
 def run(capsys, *argv):
@@ -27,7 +27,13 @@ def test_evaluate_writes_eval_json(tmp_path, capsys):
     assert rec["deterministic"] is True and len(rec["per_episode"]) == 8
     assert 0 <= rec["success_rate"] <= rec["reachability_bound"] <= 1
     assert "success_rate" in stdout and str(out) in stdout
+    assert f"({terms_text(rec['reward_terms'])})" in stdout
     assert rec["provenance"]["swarmtrack"]
+
+
+def test_the_printed_return_split_rounds_to_one_decimal_and_never_prints_minus_zero():
+    terms = {"tracking": 281.14, "collision": -105.46, "boundary": -0.004, "collision_tracking": -90.0}
+    assert terms_text(terms) == "tracking 281.1, collision -105.5, boundary 0.0"
 
 
 def test_evaluate_with_overrides(tmp_path, capsys):

@@ -104,6 +104,11 @@ def _policy(args):
     return policy, cfg, scenario, overrides, str(args.run_dir)
 
 
+def terms_text(terms: dict[str, float]) -> str:
+    """The return's split as `evaluate` prints it, each term to one decimal (0, never -0)."""
+    return ", ".join(f"{name} {round(terms[name], 1) + 0.0:.1f}" for name in ("tracking", "collision", "boundary"))
+
+
 def cmd_evaluate(args) -> int:
     if args.violins and Path(args.violins).suffix.lower() != ".png":
         raise UsageError(f"--violins must end in .png, got {args.violins!r}")
@@ -126,12 +131,10 @@ def cmd_evaluate(args) -> int:
                                        progress=sys.stderr.isatty())
     result["provenance"] = provenance()
     atomic_write_json(out, result)
-    terms = result["reward_terms"]
     print(f"{name} on {scenario} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "
           f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
-          f"± {result['return_std']:.1f} (tracking {terms['tracking']:.1f}, collision {terms['collision']:.1f}, "
-          f"boundary {terms['boundary']:.1f})")
+          f"± {result['return_std']:.1f} ({terms_text(result['reward_terms'])})")
     print(f"wrote {out}")
     if args.violins:
         plot_test_episodes(metrics.traces(), cfg, args.violins, f"Figure 9: {name} on {scenario}, seed {seed}")

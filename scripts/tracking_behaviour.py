@@ -281,7 +281,7 @@ def terms() -> None:
     from swarmtrack.env import make_config
     from swarmtrack.policies.tracker import TrackerPolicy
     from swarmtrack.train import RunSpec
-    from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
+    from swarmtrack.train.checkpoint import checkpoint_digest, latest_checkpoint
 
     def stats(policy_of, cfg):
         return lambda: {"stats": return_terms(policy_of(cfg), cfg)}
@@ -295,14 +295,13 @@ def terms() -> None:
             record.keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": []},
                         stats(make, cfg))
         for label, folder, sz in transfer.size_policies():
-            ckpt, spec = latest_checkpoint(folder), RunSpec.load(folder)
-            if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or ckpt is None:
-                continue  # the paper's settings track nothing
-            if checkpoint_steps(ckpt) < spec.train.total_steps:
-                continue  # a run still training, or stopped short of its budget
+            # the paper's settings track nothing; a run still training, or stopped short of its budget, waits
+            if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or not transfer.finished(folder):
+                continue
             record.keep(transfer.record_key(folder, size),
-                        {"label": label, "scenario": size, "seeds": [spec.seed],
-                         "sha256": checkpoint_digest(ckpt)}, stats(transfer.trained_policy(folder), cfg))
+                        {"label": label, "scenario": size, "seeds": [RunSpec.load(folder).seed],
+                         "sha256": checkpoint_digest(latest_checkpoint(folder))},
+                        stats(transfer.trained_policy(folder), cfg))
     write_terms(record.entries)
 
 

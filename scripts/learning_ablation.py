@@ -142,9 +142,9 @@ def train_command(name: str, seed: int) -> list[str]:
     exe = str(Path(sys.executable).with_name("swarmtrack"))
     folder = run_dir(name, seed)
     if (folder / "config.yaml").exists():
-        return ["nice", "-n", "19", exe, "train", "--resume", str(folder), "--no-progress"]
+        return [exe, "train", "--resume", str(folder), "--no-progress", "--nice", "19"]
     sets = [f"{k}={'null' if v is None else v}" for k, v in {**BOOKKEEPING, **settings}.items()]
-    return ["nice", "-n", "19", exe, "train", "--algo", algo, "--scenario", SCENARIO, "--seed", str(seed),
+    return [exe, "train", "--nice", "19", "--algo", algo, "--scenario", SCENARIO, "--seed", str(seed),
             "--steps", str(steps), "--out", str(folder), "--no-progress", *[a for s in sets for a in ("--set", s)]]
 
 

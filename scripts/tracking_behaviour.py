@@ -223,14 +223,14 @@ def train() -> None:
     for name, (algo, steps, settings) in LADDER_RUNS.items():
         folder = LADDER / f"{name}_seed0"
         if (folder / "config.yaml").exists():
-            cmd = [exe, "train", "--resume", str(folder), "--no-progress"]
+            cmd = [exe, "train", "--resume", str(folder), "--no-progress", "--nice", "19"]
         else:
             sets = {**ablation.BOOKKEEPING, **settings, **ONE_V_ONE}
-            cmd = [exe, "train", "--algo", algo, "--scenario", ablation.SCENARIO, "--seed", "0", "--steps", str(steps),
-                   "--out", str(folder), "--no-progress",
+            cmd = [exe, "train", "--nice", "19", "--algo", algo, "--scenario", ablation.SCENARIO, "--seed", "0",
+                   "--steps", str(steps), "--out", str(folder), "--no-progress",
                    *[a for k, v in sets.items() for a in ("--set", f"{k}={'null' if v is None else v}")]]
         with open(folder.with_suffix(".log"), "a") as log:
-            subprocess.run(["nice", "-n", "19", *cmd], stdout=log, stderr=subprocess.STDOUT, check=False)
+            subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=False)
 
 
 def sharing() -> None:

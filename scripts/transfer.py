@@ -93,13 +93,13 @@ def finetune() -> None:
             if finished(folder):
                 continue
             if (folder / "config.yaml").exists():
-                command = [exe, "train", "--resume", str(folder), "--no-progress"]
+                command = [exe, "train", "--resume", str(folder), "--no-progress", "--nice", "19"]
             else:
-                command = [exe, "train", "--init-from", str(source), "--scenario", scenario, "--seed",
+                command = [exe, "train", "--nice", "19", "--init-from", str(source), "--scenario", scenario, "--seed",
                            str(RunSpec.load(source).seed), "--steps", str(FINETUNE_STEPS), "--out", str(folder),
                            "--no-progress", "--set", *FINETUNE_SETTINGS]
             print(f"fine-tuning {folder.name}", file=sys.stderr)
-            subprocess.run(["nice", "-n", "19", *command], check=True)
+            subprocess.run(command, check=True)
 
 
 

@@ -24,6 +24,7 @@ from .experiments.profiles import PROFILES
 from .experiments.reproduce import STAGES, reproduce
 from .io import atomic_write_bytes, atomic_write_json, provenance, read_json
 from .layout import EVAL_FILE
+from .niceness import NICE_RANGE, check_niceness, run_niced
 from .policies import make_policy
 from .settings import bounds_of
 from .train import Run, RunSpec, TrainConfig, load_trained_policy
@@ -298,6 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fine-tune: a new run starting from this run's latest weights (or from RUN_DIR/checkpoints/"
                         "step_N), with its learner and settings; --scenario and --set change them")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _nice_arg(p)
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="run a policy on fresh episodes, print the metrics, write eval.json")
@@ -365,8 +367,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algos", nargs="+", default=None, help="only these learners of the grid")
     p.add_argument("--seeds", nargs="+", type=int, default=None, help="only these seeds of the grid")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _nice_arg(p)
     p.set_defaults(func=cmd_reproduce)
     return parser
+
+
+def _nice_arg(p: argparse.ArgumentParser) -> None:
+    low, high = NICE_RANGE
+    p.add_argument("--nice", type=_niceness, default=None, metavar="N",
+                   help=f"run at nice N ({low}..{high}) in a session of its own, so that other terminals' work "
+                        "comes first too (plain `nice` does not do that where Linux groups processes by session)")
+
+
+def _niceness(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    try:
+        return check_niceness(value)
+    except SwarmtrackError as exc:  # argparse would hide a ValueError's message
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--nice ")) from None
 
 
 # verb -> its options that name a file to write (not a folder)
@@ -387,12 +408,21 @@ def check_paths(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        argv = sys.argv[1:] if argv is None else list(argv)
-        args = build_parser().parse_args(argv)
-        args.argv = argv
+    def parse_and_run() -> int:
+        args = build_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
+        args.argv = sys.argv[1:] if argv is None else list(argv)
         check_paths(args)
+        if getattr(args, "nice", None) is not None:
+            return run_niced(args.nice, lambda: _reported(lambda: args.func(args)))
         return args.func(args)
+
+    return _reported(parse_and_run)
+
+
+def _reported(work) -> int:
+    """Run a verb: bad input and unwritable paths become one line and status 2."""
+    try:
+        return work()
     except BrokenPipeError:  # the reader left (`swarmtrack config | head`): stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from swarmtrack.tables import fixed
+
 ROOT = Path(__file__).resolve().parent
 sys.path.insert(0, str(ROOT))
 import learning_ablation as ablation  # noqa: E402  (the 3v3 run folders and their settings)
@@ -101,8 +103,7 @@ def markdown(title: str, rows: list[tuple[str, str, dict[str, float]]], columns=
     head = "| policy | seeds | " + " | ".join(c[1] for c in columns) + " |"
     lines = [f"## {title}", "", head, "|" + "---|" * (len(columns) + 2)]
     for label, seeds, s in rows:
-        # + 0.0: a small negative rounds to 0, not -0
-        cells = " | ".join("" if np.isnan(s[k]) else f"{round(s[k], d) + 0.0:.{d}f}" for k, _, d in columns)
+        cells = " | ".join("" if np.isnan(s[k]) else fixed(s[k], d) for k, _, d in columns)
         lines.append(f"| {label} | {seeds} | {cells} |")
     return lines + [""]
 

@@ -27,6 +27,7 @@ from .layout import EVAL_FILE
 from .niceness import NICE_RANGE, check_niceness, run_niced
 from .policies import make_policy
 from .settings import bounds_of
+from .tables import fixed
 from .train import Run, RunSpec, TrainConfig, load_trained_policy
 from .train.config import field_docs
 from .train.loop import OFF_POLICY_SETTINGS
@@ -107,7 +108,7 @@ def _policy(args):
 
 def terms_text(terms: dict[str, float]) -> str:
     """The return's split as `evaluate` prints it, each term to one decimal (0, never -0)."""
-    return ", ".join(f"{name} {round(terms[name], 1) + 0.0:.1f}" for name in ("tracking", "collision", "boundary"))
+    return ", ".join(f"{name} {fixed(terms[name], 1)}" for name in ("tracking", "collision", "boundary"))
 
 
 def cmd_evaluate(args) -> int:

@@ -6,6 +6,11 @@ from collections.abc import Sequence
 from typing import Any
 
 
+def fixed(value: float, digits: int) -> str:
+    """``value`` to ``digits`` decimals, as a table prints it: a small negative that rounds to 0 prints 0, not -0."""
+    return f"{round(value, digits) + 0.0:.{digits}f}"
+
+
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], numbers_right: bool = False) -> str:
     """A GitHub markdown table; ``numbers_right`` aligns every column to the right (tables of numbers)."""
     rule = "---:" if numbers_right else "---"

@@ -26,6 +26,7 @@ policy and the size-specific runs on disk, kept in ``results/return_terms.json``
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -214,8 +215,19 @@ def record_rows(record: dict[str, dict], labels: list[str], size: str, columns) 
             continue
         weights = [max(len(e["seeds"]), 1) for e in entries]
         stats = {k: float(np.average([e["stats"][k] for e in entries], weights=weights)) for k, _, _ in columns}
-        rows.append((label, " ".join(str(s) for s in sorted(s for e in entries for s in e["seeds"])), stats))
+        seeds = " ".join(str(s) for s in sorted(s for e in entries for s in e["seeds"]))
+        if len(set(seeds.split())) < len(seeds.split()):  # runs fine-tuned from different seeds, one seed of their own
+            seeds = ", ".join(sorted(f"{seed} (from seed {fine_tune_source_seed(key)})" for key, e in record.items()
+                                     if e in entries for seed in e["seeds"]))
+        rows.append((label, seeds, stats))
     return rows
+
+
+def fine_tune_source_seed(key: str) -> str:
+    """The seed of the run a fine-tuned one started from, from its folder's name (`transfer.finetune_dir`:
+    SOURCE_to_SIZE...), or "?" where the name does not say."""
+    found = re.search(r"_seed(\d+)_to_", key)
+    return found.group(1) if found else "?"
 
 
 def train() -> None:

@@ -159,3 +159,18 @@ def test_return_terms_add_up_and_the_committed_table_is_what_its_record_makes(tm
     monkeypatch.setattr(behaviour, "TERMS_RECORD", tmp_path / "return_terms.json")
     behaviour.write_terms(json.loads((RESULTS / "return_terms.json").read_text()))
     assert (tmp_path / "return_terms.md").read_text() == (RESULTS / "return_terms.md").read_text()
+
+
+def test_fine_tuned_runs_that_share_a_seed_are_told_apart_by_the_seed_they_started_from(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))
+    behaviour = load_script("tracking_behaviour")
+    stats = {"success": 0.5}
+    record = {f"runs/finetune/fmasac_5v5_seed{k}_to_10v10_300k_seed0 on 10v10":
+              {"label": "tuned", "scenario": "10v10", "seeds": [0], "stats": stats} for k in (3, 1)}
+    record["runs/sizes/fmasac_10v10_seed2 on 10v10"] = {"label": "own", "scenario": "10v10", "seeds": [2],
+                                                        "stats": stats}
+    record["runs/sizes/fmasac_10v10_seed0 on 10v10"] = {"label": "own", "scenario": "10v10", "seeds": [0],
+                                                        "stats": stats}
+    rows = behaviour.record_rows(record, ["tuned", "own"], "10v10", (("success", "success", 3),))
+    assert [(label, seeds) for label, seeds, _ in rows] == [("tuned", "0 (from seed 1), 0 (from seed 3)"),
+                                                             ("own", "0 2")]

@@ -202,8 +202,34 @@ def write_sizes(record: dict[str, dict], labels: list[str]) -> None:
              "are carried at the precision this table printed them.", ""]
     for size in ("5v5", "10v10"):
         lines += markdown(size, record_rows(record, labels, size, COLUMNS))
+    lines += sharing_and_success(record)
     atomic_write_bytes(SIZES_TABLE, "\n".join(lines).encode())
     print("\n".join(lines))
+
+
+def sharing_and_success(record: dict[str, dict]) -> list[str]:
+    """Across the seeds trained on the size at the defaults (FMASAC and MAPPO, one record entry a seed):
+    how success goes with the share of tracking steps that have a teammate within 400 m."""
+    import transfer
+
+    defaults = (transfer.SIZE_SPECIFIC, transfer.SIZE_SPECIFIC_B10, transfer.MAPPO_SIZE_SPECIFIC)
+    lines = ["## Sharing and success across seeds at the defaults", "",
+             "One point per seed of the rows `FMASAC trained on the size (defaults...)` and `MAPPO trained on the "
+             "size (defaults)` that has an entry of its own (a carried row of several seeds is left out): Pearson's "
+             "correlation of success with `share of tracking steps with a teammate within 400 m`, and the "
+             "least-squares slope (success per 0.1 of that share).", "",
+             "| size | seeds | correlation | slope per 0.1 | share, lowest to highest | success, lowest to highest |",
+             "|---|---|---|---|---|---|"]
+    for size in ("5v5", "10v10"):
+        points = [(e["stats"]["near_share"], e["stats"]["success"]) for e in record.values()
+                  if e["scenario"] == size and e["label"] in defaults and len(e["seeds"]) == 1]
+        if len(points) < 3:
+            continue
+        share, success = np.array(points).T
+        slope = np.polyfit(share, success, 1)[0]
+        lines.append(f"| {size} | {len(points)} | {np.corrcoef(share, success)[0, 1]:.2f} | {slope / 10:.3f} | "
+                     f"{share.min():.2f} to {share.max():.2f} | {success.min():.3f} to {success.max():.3f} |")
+    return [*lines, ""]
 
 
 def record_rows(record: dict[str, dict], labels: list[str], size: str, columns) -> list[tuple[str, str, dict]]:

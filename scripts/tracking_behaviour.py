@@ -236,16 +236,19 @@ def record_rows(record: dict[str, dict], labels: list[str], size: str, columns) 
     """A row per label measured on the size: the seeds, and each column's mean weighted by seeds."""
     rows = []
     for label in labels:
-        entries = [e for e in record.values() if e["label"] == label and e["scenario"] == size]
-        if not entries:
+        found = {key: e for key, e in record.items() if e["label"] == label and e["scenario"] == size}
+        if not found:
             continue
+        entries = list(found.values())
         weights = [max(len(e["seeds"]), 1) for e in entries]
         stats = {k: float(np.average([e["stats"][k] for e in entries], weights=weights)) for k, _, _ in columns}
-        seeds = " ".join(str(s) for s in sorted(s for e in entries for s in e["seeds"]))
-        if len(set(seeds.split())) < len(seeds.split()):  # runs fine-tuned from different seeds, one seed of their own
-            seeds = ", ".join(sorted(f"{seed} (from seed {fine_tune_source_seed(key)})" for key, e in record.items()
-                                     if e in entries for seed in e["seeds"]))
-        rows.append((label, seeds, stats))
+        seeds = sorted(s for e in entries for s in e["seeds"])
+        if len(set(seeds)) < len(seeds):  # runs fine-tuned from different seeds, one seed of their own
+            shown = ", ".join(sorted(f"{seed} (from seed {fine_tune_source_seed(key)})" for key, e in found.items()
+                                     for seed in e["seeds"]))
+        else:
+            shown = " ".join(str(s) for s in seeds)
+        rows.append((label, shown, stats))
     return rows
 
 

@@ -409,9 +409,11 @@ def check_paths(args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    words = sys.argv[1:] if argv is None else list(argv)
+
     def parse_and_run() -> int:
-        args = build_parser().parse_args(sys.argv[1:] if argv is None else list(argv))
-        args.argv = sys.argv[1:] if argv is None else list(argv)
+        args = build_parser().parse_args(words)
+        args.argv = words
         check_paths(args)
         if getattr(args, "nice", None) is not None:
             return run_niced(args.nice, lambda: _reported(lambda: args.func(args)))

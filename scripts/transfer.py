@@ -21,9 +21,10 @@ zero-shot policies.
 ``sizes`` puts, on each of the paper's three sizes, the exported 3v3 policy (``pretrained/fmasac_3v3_defaults``,
 zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_seed<k>``), the size-specific
 runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b10_seed<k>``, the same with 10
-episodes per minibatch; ``mappo_<size>_seed<k>``; ``mappo_<size>_nocollision_seed<k>``, trained with
-``safe_distance=1``; ``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its latest
-checkpoint, however far it got; every one evaluated on the standard size),
+episodes per minibatch; ``mappo_<size>_seed<k>``, ``masac_<size>_seed<k>``, ``maddpg_<size>_seed<k>``
+and their ``_b10`` twins; ``mappo_<size>_nocollision_seed<k>``, trained with ``safe_distance=1``;
+``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its latest checkpoint,
+however far it got; every one evaluated on the standard size),
 the 5v5 policy trained without the penalty (seed 2) unchanged on 3v3 and 10v10 and fine-tuned from it on 10v10
 (``runs/finetune/fmasac_5v5_nocollision_seed2_to_10v10_nocollision_300k_seed<k>``),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
@@ -312,6 +313,10 @@ FMASAC_SAFE200 = "FMASAC trained on the size with the pair penalty within 200 m"
 FMASAC_SAFE100 = "FMASAC trained on the size with the pair penalty within 100 m"
 MAPPO_SAFE200 = "MAPPO trained on the size with the pair penalty within 200 m"
 MAPPO_SAFE100 = "MAPPO trained on the size with the pair penalty within 100 m"
+MASAC_SIZE_SPECIFIC = "MASAC trained on the size (defaults)"
+MASAC_SIZE_SPECIFIC_B10 = "MASAC trained on the size (defaults, batch_size=10)"
+MADDPG_SIZE_SPECIFIC = "MADDPG trained on the size (defaults)"
+MADDPG_SIZE_SPECIFIC_B10 = "MADDPG trained on the size (defaults, batch_size=10)"
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
              FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",
@@ -319,7 +324,9 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
              FMASAC_SAFE200: "fmasac_SIZE_safe200_seed*", FMASAC_SAFE100: "fmasac_SIZE_safe100_seed*",
              MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*",
-             MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*"}
+             MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*",
+             MASAC_SIZE_SPECIFIC: "masac_SIZE_seed*", MASAC_SIZE_SPECIFIC_B10: "masac_SIZE_b10_seed*",
+             MADDPG_SIZE_SPECIFIC: "maddpg_SIZE_seed*", MADDPG_SIZE_SPECIFIC_B10: "maddpg_SIZE_b10_seed*"}
 
 
 # the learned rows of the sizes tables, in the order shown (transfer_sizes.md, tracking_behaviour_sizes.md)
@@ -481,7 +488,8 @@ def write_sizes(record: dict[str, dict]) -> None:
 TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_SAFE100, FMASAC_NO_COLLISION,
                               FMASAC_NO_COLLISION_B10),
                    "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_SAFE200, MAPPO_SAFE100, MAPPO_NO_COLLISION),
-                   "masac": (), "maddpg": ()}
+                   "masac": (MASAC_SIZE_SPECIFIC, MASAC_SIZE_SPECIFIC_B10),
+                   "maddpg": (MADDPG_SIZE_SPECIFIC, MADDPG_SIZE_SPECIFIC_B10)}
 TABLE5_SEEDS = 5  # the paper's protocol
 
 
@@ -494,7 +502,8 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
     lines = ["Table 5 on 5v5 and 10v10, each learner trained on the size (finished runs only; the paper's "
              f"protocol is {TABLE5_SEEDS} seeds of 1,005,000 steps; the interval is the percentile bootstrap over "
              "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
-             "a 10v10 FMASAC run is 75 to 200 minutes of a quiet core here (`docs/speed.md`), and runs are ranked "
+             "a full 10v10 run is 30 to 100 minutes of a core here beside another run (MADDPG least, then FMASAC, "
+             "MAPPO and MASAC at batch_size=10; `docs/speed.md`), and runs are ranked "
              "FMASAC and MAPPO first, then the rest. `results/REPORT.md` has the same table for the paper's "
              "settings. Our targets tracked are distinct targets, each counted once however many UAVs hold it; the "
              "paper's equal its success rate times n in every row of its Table 5, a count of successful UAVs, so "

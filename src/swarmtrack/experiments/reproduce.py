@@ -23,6 +23,7 @@ from tqdm import tqdm
 from ..errors import SwarmtrackError
 from ..io import git_commit, open_append
 from ..layout import EVAL_FILE
+from ..tables import counted
 from .aggregate import aggregate
 from .backends import BACKENDS, run_local, run_ray
 from .grid import prune, run_dir, status, steps_done
@@ -57,9 +58,9 @@ def train_grid(entries: list[GridEntry], profile, out: str, backend: str, worker
         if states[e] == "done":
             prune(run_dir(out, e))  # runs finished by an older version kept their buffers
     resumed = sum(states[e] == "partial" for e in todo)
-    say(f"reproduce {profile.name}: {len(entries)} runs, {len(entries) - len(todo)} finished, "
-        f"{resumed} to resume, {len(todo) - resumed} to start; backend {backend}, {workers} workers; runs in "
-        f"{Path(out) / 'runs'}")
+    say(f"reproduce {profile.name}: {counted(len(entries), 'run')}, {len(entries) - len(todo)} finished, "
+        f"{resumed} to resume, {len(todo) - resumed} to start; backend {backend}, {counted(workers, 'worker')}; "
+        f"runs in {Path(out) / 'runs'}")
     failures: list[tuple[GridEntry, BaseException]] = []
     if not todo:
         return failures
@@ -122,8 +123,8 @@ def grid_status(entries: list[GridEntry], profile, out: str) -> str:
         else:
             detail = "not started"
         lines.append(f"{e.name:<{width}}  {detail}")
-    head = (f"reproduce {profile.name}: {len(entries)} runs in {Path(out) / 'runs'}: {counts['done']} finished, "
-            f"{counts['partial']} in progress, {counts['new']} not started")
+    head = (f"reproduce {profile.name}: {counted(len(entries), 'run')} in {Path(out) / 'runs'}: "
+            f"{counts['done']} finished, {counts['partial']} in progress, {counts['new']} not started")
     return "\n".join([head, *lines])
 
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -478,8 +479,14 @@ def write_sizes(record: dict[str, dict]) -> None:
     lines.append("")
     atomic_write_bytes(RESULTS / "transfer_sizes.md", "\n".join(lines).encode())
     print(f"wrote {RESULTS / 'transfer_sizes.md'}")
+    from_smaller = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, ZERO_SHOT_5V5, FINE_TUNED_5V5,
+                    FINE_TUNED_5V5_SAFE100]
     write_figure({label: {s: v for s, v in by_size.items() if v} for label, by_size in rows.items()},
-                 RESULTS / "transfer_sizes.png", "Zero-shot, fine-tuned and size-specific policies")
+                 RESULTS / "transfer_sizes.png",
+                 {"From a smaller swarm (zero-shot, fine-tuned), beside training on the size at the defaults":
+                  [*from_smaller, SIZE_SPECIFIC, SIZE_SPECIFIC_B10],
+                  "Trained on the size: each learner, and the pair penalty's reach in training":
+                  [*SIZE_RUNS, SIZE_SPECIFIC_PAPER]})
     write_penalty_figure(record)
 
 
@@ -583,30 +590,50 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
     print(f"wrote {RESULTS / 'transfer.md'}")
 
 
+# marker per learner, so that rows of one learner read as a family whatever their colour
+MARKERS = {"FMASAC": "o", "MAPPO": "^", "MASAC": "v", "MADDPG": "D"}
+
+
+REFERENCE_COLOURS = {"greedy": "0.65", "tracker": "0.35", "oracle": "black"}
+
+
+def plot_sizes(ax, by_size: dict[str, list[dict]], name: str, style: str, colour) -> None:
+    """One row's mean success on each size it has, as a line, with each seed as a dot."""
+    shown = [k for k, s in enumerate(SIZES) if by_size.get(s)]
+    ax.plot(shown, [np.mean([r["success"] for r in by_size[SIZES[k]]]) for k in shown], style, label=name,
+            color=colour)
+    for k, s in enumerate(SIZES):
+        if len(by_size.get(s, [])) > 1:
+            ax.plot([k] * len(by_size[s]), [r["success"] for r in by_size[s]], ".", color=colour, alpha=0.5)
+
+
 def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / "transfer.png",
-                 title: str = "Trained on 3v3, evaluated on larger swarms") -> None:
+                 panels: dict[str, list[str]] | None = None) -> None:
+    """Success against swarm size, one line per row (its mean over seeds, each seed a dot); ``panels`` maps each
+    panel's title to the rows it shows, the reference policies on every panel."""
     from matplotlib import colormaps
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10.0, 4.4), dpi=120)
-    ax = fig.add_subplot()
-    palette = colormaps["tab20"].colors  # 20 distinct colours: every row keeps its own
-    for i, (name, by_scen) in enumerate(rows.items()):
-        shown = [k for k, s in enumerate(SIZES) if by_scen.get(s)]
-        means = [np.mean([r["success"] for r in by_scen[SIZES[k]]]) for k in shown]
-        style = "-o" if name not in REFERENCES else "--s"
-        ax.plot(shown, means, style, label=name, color=palette[2 * i % 20 + 2 * i // 20 % 2])
-        for k, s in enumerate(SIZES):  # each seed as a dot
-            if len(by_scen.get(s, [])) > 1:
-                ax.plot([k] * len(by_scen[s]), [r["success"] for r in by_scen[s]], ".", color=ax.lines[-1].get_color(),
-                        alpha=0.5)
-    ax.set_xticks(range(len(SIZES)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in SIZES])
-    ax.set_ylim(-0.03, 1.03)  # a policy at 0 stays visible above the axis
-    ax.set_ylabel("held-out success rate")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the axes, hiding no line
-    fig.tight_layout()
+    learned = [name for name in rows if name not in REFERENCES]
+    panels = panels or {"Trained on 3v3, evaluated on larger swarms": learned}
+    fig = Figure(figsize=(12.0, 0.4 + 4.4 * len(panels)), dpi=120)
+    # tab20's pairs, dark ones first, less its greys (the reference policies' colours): 18 distinct colours
+    palette = [colormaps["tab20"].colors[k] for k in (*range(0, 20, 2), *range(1, 20, 2)) if k not in (14, 15)]
+    for ax, (title, names) in zip(fig.subplots(len(panels), 1, squeeze=False)[:, 0], panels.items(), strict=True):
+        for i, name in enumerate(name for name in names if name in rows):
+            plot_sizes(ax, rows[name], name, "-" + MARKERS.get(name.split()[0], "o"), palette[i % len(palette)])
+        for name, colour in REFERENCE_COLOURS.items():
+            if name in rows:
+                plot_sizes(ax, rows[name], name, "--s", colour)
+        ax.set_xticks(range(len(SIZES)), [f"{s}\n(n = m = {s.split('v')[0]})" for s in SIZES])
+        ax.set_ylim(-0.03, 1.03)  # a policy at 0 stays visible above the axis
+        ax.set_ylabel("held-out success rate")
+        ax.set_title(textwrap.fill(title, 70), fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))  # beside the axes, hiding no line
+    # a fixed frame, not tight_layout: the legends' width would squeeze the axes to nothing
+    fig.subplots_adjust(left=0.07, right=0.45, top=1 - 0.5 / fig.get_figheight(),
+                        bottom=0.55 / fig.get_figheight(), hspace=0.4)
     fig.savefig(dest)
     print(f"wrote {dest}")
 

@@ -38,9 +38,10 @@ def test_the_printed_return_split_rounds_to_one_decimal_and_never_prints_minus_z
 
 def test_evaluate_with_overrides(tmp_path, capsys):
     out = tmp_path / "e.json"
-    code, _, _ = run(capsys, "evaluate", "--policy", "greedy", "--episodes", "3", "--set", "target_motion=straight",
-                     "--set", "n_uavs=2", "--out", str(out))
+    code, stdout, _ = run(capsys, "evaluate", "--policy", "greedy", "--episodes", "3", "--set",
+                          "target_motion=straight", "--set", "n_uavs=2", "--out", str(out))
     assert code == 0
+    assert stdout.startswith("greedy on 3v3 with target_motion=straight n_uavs=2 (3 episodes, seed 12345): ")
     rec = json.loads(out.read_text())
     assert rec["overrides"] == {"target_motion": "straight", "n_uavs": 2}
     assert len(rec["per_episode"][0]["uav_tracking_steps"]) == 2

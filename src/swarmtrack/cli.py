@@ -133,7 +133,8 @@ def cmd_evaluate(args) -> int:
                                        progress=sys.stderr.isatty())
     result["provenance"] = provenance()
     atomic_write_json(out, result)
-    print(f"{name} on {scenario} ({args.episodes} episodes, seed {seed}): "
+    changed = "".join(f" {key}={value}" for key, value in overrides.items())  # as --set takes them
+    print(f"{name} on {scenario}{' with' + changed if changed else ''} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "
           f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
           f"± {result['return_std']:.1f} ({terms_text(result['reward_terms'])})")

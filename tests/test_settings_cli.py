@@ -86,10 +86,10 @@ def test_a_closed_pipe_ends_quietly():
 
 def test_train_names_the_real_swarm_warns_before_the_first_update_and_its_bar_ends_where_it_stops(tmp_path, capsys):
     tiny = ["episode_limit=10", "num_envs=3", "batch_size=12", "hidden_dim=8", "eval_interval=60",
-            "eval_episodes=2", "checkpoint_interval=60", "n_uavs=2"]
+            "eval_episodes=2", "checkpoint_interval=60", "n_uavs=2", "n_targets=1"]
     assert main(["train", "--algo", "fmasac", "--steps", "50", "--out", str(tmp_path / "r"), "--set", *tiny]) == 0
     err = capsys.readouterr().err
-    assert "on 3v3 with episode_limit=10 n_uavs=2 (2 UAVs, 3 targets" in err
+    assert "on 3v3 with episode_limit=10 n_uavs=2 n_targets=1 (2 UAVs, 1 target; seed 0, 50 steps)" in err
     assert "training stops at 60 steps, after whole rollouts of 30" in err
     assert "first update comes after 120 steps" in err and "will not learn" in err
     assert "60.0/60.0" in err and "train_success=" in err and "sps=" not in err

@@ -27,7 +27,7 @@ from .layout import EVAL_FILE
 from .niceness import NICE_RANGE, check_niceness, run_niced
 from .policies import make_policy
 from .settings import bounds_of
-from .tables import fixed
+from .tables import counted, fixed
 from .train import Run, RunSpec, TrainConfig, load_trained_policy
 from .train.config import field_docs
 from .train.loop import OFF_POLICY_SETTINGS
@@ -106,6 +106,11 @@ def _policy(args):
     return policy, cfg, scenario, overrides, str(args.run_dir)
 
 
+def with_settings(overrides: dict) -> str:
+    """' with key=value ...' for the environment settings a command changed, as --set takes them; '' for none."""
+    return "".join([" with", *(f" {key}={value}" for key, value in overrides.items())]) if overrides else ""
+
+
 def terms_text(terms: dict[str, float]) -> str:
     """The return's split as `evaluate` prints it, each term to one decimal (0, never -0)."""
     return ", ".join(f"{name} {fixed(terms[name], 1)}" for name in ("tracking", "collision", "boundary"))
@@ -133,8 +138,7 @@ def cmd_evaluate(args) -> int:
                                        progress=sys.stderr.isatty())
     result["provenance"] = provenance()
     atomic_write_json(out, result)
-    changed = "".join(f" {key}={value}" for key, value in overrides.items())  # as --set takes them
-    print(f"{name} on {scenario}{' with' + changed if changed else ''} ({args.episodes} episodes, seed {seed}): "
+    print(f"{name} on {scenario}{with_settings(overrides)} ({args.episodes} episodes, seed {seed}): "
           f"success_rate {result['success_rate']:.3f} (reachability bound {result['reachability_bound']:.3f}), "
           f"tracked_targets {result['tracked_targets']:.2f}, mean_return {result['mean_return']:.1f} "
           f"± {result['return_std']:.1f} ({terms_text(result['reward_terms'])})")
@@ -188,9 +192,9 @@ def cmd_train(args) -> int:
                                          args.steps)
         out = Path(args.out) if args.out else Path("runs") / f"{spec.algo}_{spec.scenario}_seed{seed}"
         run = Run.create(out, spec)
-        changed = " ".join(f"{k}={v}" for k, v in spec.env_overrides.items())
-        print(f"training {spec.algo} on {spec.scenario}{f' with {changed}' if changed else ''} "
-              f"({spec.env_config.n_uavs} UAVs, {spec.env_config.n_targets} targets; seed {seed}, "
+        print(f"training {spec.algo} on {spec.scenario}{with_settings(spec.env_overrides)} "
+              f"({counted(spec.env_config.n_uavs, 'UAV')}, {counted(spec.env_config.n_targets, 'target')}; "
+              f"seed {seed}, "
               f"{spec.train.total_steps:,} steps) in {out}", file=sys.stderr)
         if spec.train.reward_safe_distance is not None:
             print(f"the learner trains on a reward with safe distance {spec.train.reward_safe_distance:g} m; "

@@ -592,8 +592,6 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
 
 # marker per learner, so that rows of one learner read as a family whatever their colour
 MARKERS = {"FMASAC": "o", "MAPPO": "^", "MASAC": "v", "MADDPG": "D"}
-
-
 REFERENCE_COLOURS = {"greedy": "0.65", "tracker": "0.35", "oracle": "black"}
 
 

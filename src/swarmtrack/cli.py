@@ -194,8 +194,7 @@ def cmd_train(args) -> int:
         run = Run.create(out, spec)
         print(f"training {spec.algo} on {spec.scenario}{with_settings(spec.env_overrides)} "
               f"({counted(spec.env_config.n_uavs, 'UAV')}, {counted(spec.env_config.n_targets, 'target')}; "
-              f"seed {seed}, "
-              f"{spec.train.total_steps:,} steps) in {out}", file=sys.stderr)
+              f"seed {seed}, {spec.train.total_steps:,} steps) in {out}", file=sys.stderr)
         if spec.train.reward_safe_distance is not None:
             print(f"the learner trains on a reward with safe distance {spec.train.reward_safe_distance:g} m; "
                   f"evaluations score the environment's ({spec.env_config.safe_distance:g} m)", file=sys.stderr)

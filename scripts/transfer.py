@@ -570,7 +570,9 @@ def write_table(rows: dict[str, dict[str, list[dict]]], steps: dict[str, list[in
     for label, s in steps.items():
         lines.append(f"- {label}: seeds' checkpoints at {', '.join(f'{x:,}' for x in s)} steps.")
     if FINETUNED in rows:
-        tuned = ", ".join(f"{scen} ({len(r)} seed{'s' if len(r) > 1 else ''})" for scen, r in rows[FINETUNED].items())
+        from swarmtrack.tables import counted
+
+        tuned = ", ".join(f"{scen} ({counted(len(r), 'seed')})" for scen, r in rows[FINETUNED].items())
         lines.append(f"- {FINETUNED}: {tuned}, each from the 3v3 seed of the same number at its last checkpoint.")
     header = ["scenario", "bound", *rows.keys()]
     lines += ["", "Success rate:", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]

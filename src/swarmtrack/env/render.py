@@ -41,6 +41,7 @@ from PIL import Image
 
 from ..errors import SwarmtrackError
 from ..io import atomic_write_with
+from ..tables import counted
 from .config import EnvConfig
 
 Bounds = tuple[float, float, float, float]
@@ -436,7 +437,7 @@ def _episode_figure(cfg: EnvConfig, traj: Trajectory, title: str | None, view: V
         ax_t.tick_params(labelbottom=False)
     if title is None:
         tracking = 100 * (nearest_target <= cfg.obs_range).mean()
-        title = (f"{n} UAV{'s' * (n != 1)} vs {m} target{'s' * (m != 1)}, {int(steps[-1] - steps[0])} steps: "
+        title = (f"{counted(n, 'UAV')} vs {counted(m, 'target')}, {int(steps[-1] - steps[0])} steps: "
                  f"a UAV has a target in sensing range in {tracking:.0f}% of UAV-steps")
     fig.suptitle(textwrap.fill(title, _TITLE_WIDTH), fontsize=12)  # a long run name would run off the page
     return fig

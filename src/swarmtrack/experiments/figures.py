@@ -13,6 +13,7 @@ import numpy as np
 
 from ..env.config import make_config
 from ..eval.figures import new_figure, plot_episode_distances, plot_test_episodes, range_lines, range_marks, save_png
+from ..tables import counted
 from .profiles import ABLATIONS, LEARNERS, PRESET_SPAWN_FRACTION, SPAWN_FRACTIONS
 from .results import PAPER_TABLE5, load_traces, representative
 from .stats import bootstrap_ci
@@ -29,7 +30,7 @@ def curve(group, key: str):
 def _draw(ax, group, key: str, label: str, color: str) -> None:
     steps, mean, low, high = curve(group, key)
     x = steps / 1e6
-    ax.plot(x, mean, color=color, lw=1.5, label=f"{label} ({len(group)} seed{'s' * (len(group) > 1)})",
+    ax.plot(x, mean, color=color, lw=1.5, label=f"{label} ({counted(len(group), 'seed')})",
             marker="o" if len(x) < 4 else None, ms=3)  # a marker, so a curve of one point still shows
     if len(group) > 1:
         ax.fill_between(x, low, high, color=color, alpha=0.2, lw=0)

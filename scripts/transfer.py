@@ -614,8 +614,7 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
     from matplotlib import colormaps
     from matplotlib.figure import Figure
 
-    learned = [name for name in rows if name not in REFERENCES]
-    panels = panels or {"Trained on 3v3, evaluated on larger swarms": learned}
+    panels = panels or {"Trained on 3v3, evaluated on larger swarms": [name for name in rows if name not in REFERENCES]}
     fig = Figure(figsize=(12.0, 0.4 + 4.4 * len(panels)), dpi=120)
     # tab20's pairs, dark ones first, less its greys (the reference policies' colours): 18 distinct colours
     palette = [colormaps["tab20"].colors[k] for k in (*range(0, 20, 2), *range(1, 20, 2)) if k not in (14, 15)]

@@ -108,7 +108,7 @@ def _policy(args):
 
 def with_settings(overrides: dict) -> str:
     """' with key=value ...' for the environment settings a command changed, as --set takes them; '' for none."""
-    return "".join([" with", *(f" {key}={value}" for key, value in overrides.items())]) if overrides else ""
+    return " with " + " ".join(f"{key}={value}" for key, value in overrides.items()) if overrides else ""
 
 
 def terms_text(terms: dict[str, float]) -> str:

@@ -41,11 +41,11 @@ def test_critic_sees_every_agents_action():
     learner = MADDPG(SPEC, MADDPGConfig(), seed=0)
     state = torch.randn(1, 1, 7)
     base = F.one_hot(torch.tensor([[[0, 1, 2]]]), 4).float()
-    q0 = learner.critic(state, learner._joint(base))
+    q0 = learner.critic(state, base, base)
     for j in range(3):
         changed = base.clone()
         changed[0, 0, j] = torch.roll(changed[0, 0, j], 1)
-        assert not torch.allclose(q0, learner.critic(state, learner._joint(changed)))
+        assert not torch.allclose(q0, learner.critic(state, changed, changed))
 
 
 def test_actor_step_trains_through_the_straight_through_sample_and_leaves_the_critic():

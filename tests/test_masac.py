@@ -64,7 +64,7 @@ def test_actor_step_leaves_the_critic_unchanged_and_critic_step_the_actor():
     batch = random_batch()
     x = learner.inputs(batch)
     actor = params(learner.actor)
-    learner.critic_step(batch, learner.targets(x, batch))
+    learner.critic_step(x, batch, learner.targets(x, batch))
     assert all(torch.equal(a, b) for a, b in zip(actor, params(learner.actor), strict=True))
     critic = params(learner.critic)
     learner.actor_step(x, batch, 5)
@@ -76,7 +76,7 @@ def test_actor_loss_by_hand_against_the_critic_as_its_step_left_it():
     learner = MASAC(SPEC, MASACConfig(), seed=0)
     batch = random_batch()
     x = learner.inputs(batch)
-    learner.critic_step(batch, learner.targets(x, batch))
+    learner.critic_step(x, batch, learner.targets(x, batch))
     state = learner.generator.get_state()
     with torch.no_grad():  # eq. 3 with every piece of the critic after its step
         log_pi = torch.log_softmax(learner.actor(x[:, :5])[0], -1)

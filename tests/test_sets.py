@@ -222,13 +222,15 @@ def test_set_mixer_and_value_act_on_three_swarm_sizes_with_one_set_of_weights():
         assert value(random_state(n, m)).shape == (4, 6, n)
 
 
-def test_a_whole_fmasac_and_mappo_learner_is_size_agnostic_with_state_encoder_sets(tmp_path):
+def test_every_whole_learner_is_size_agnostic_with_state_encoder_sets(tmp_path):
     from swarmtrack.cli import main
     from swarmtrack.train import RunSpec
 
     tiny = ["n_uavs=2", "n_targets=2", "episode_limit=10", "num_envs=2", "hidden_dim=8", "eval_interval=20",
             "eval_episodes=2", "checkpoint_interval=20", "state_encoder=sets"]
-    for algo, extra in (("fmasac", ["batch_size=4", "buffer_size=50", "credit=team"]), ("mappo", [])):
+    off_policy = ["batch_size=4", "buffer_size=50"]
+    for algo, extra in (("fmasac", [*off_policy, "credit=team"]), ("mappo", []), ("masac", off_policy),
+                        ("maddpg", off_policy)):
         out = tmp_path / algo
         assert main(["train", "--algo", algo, "--steps", "40", "--out", str(out), "--no-progress",
                      "--set", *tiny, *extra]) == 0
@@ -240,3 +242,85 @@ def test_a_whole_fmasac_and_mappo_learner_is_size_agnostic_with_state_encoder_se
         run.close()
     with pytest.raises(ValueError, match="state_encoder"):
         FMASACConfig(state_encoder="graph")
+
+
+def test_pool_others_by_brute_force():
+    from swarmtrack.nn.sets import pool_others
+
+    tokens = torch.relu(torch.randn(2, 4, 8, generator=torch.Generator().manual_seed(0)))  # [.., n=4, H]
+    tokens[0, 1] = tokens[0, 3]  # a tie for the max: excluding either one leaves the other's value
+    pooled = pool_others(tokens)
+    for b in range(2):
+        for i in range(4):
+            rest = tokens[b, [j for j in range(4) if j != i]]
+            torch.testing.assert_close(pooled[b, i], torch.cat([rest.mean(0), rest.amax(0)]))
+    assert torch.equal(pool_others(tokens[:, :1]), torch.zeros(2, 1, 16))  # one UAV: nobody else
+
+
+def set_critic_learner(algo: str, n: int = 3, m: int = 2, encoder: str = "sets"):
+    from swarmtrack.algos import MADDPG, MASAC, MADDPGConfig, MASACConfig
+
+    cls, cfg = {"masac": (MASAC, MASACConfig), "maddpg": (MADDPG, MADDPGConfig)}[algo]
+    return cls(env_spec(make_config("3v3", n_uavs=n, n_targets=m)), cfg(state_encoder=encoder, hidden_dim=16), seed=0)
+
+
+def masac_q(learner, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    onehot = torch.nn.functional.one_hot(actions, 5).float()
+    return learner.critic.values(learner.critic.history(x), onehot)
+
+
+def test_the_masac_set_critic_follows_a_permutation_of_uavs_and_the_flat_one_does_not():
+    from helpers import random_batch
+
+    perm = [2, 0, 1]
+    for encoder, follows in (("sets", True), ("flat", False)):
+        learner = set_critic_learner("masac", encoder=encoder)
+        batch = random_batch(learner.spec, B=2)
+        x, actions = learner.inputs(batch)[:, :-1], batch["actions"]
+        q = masac_q(learner, x, actions)  # [B, T, n, A]
+        moved = masac_q(learner, x[:, :, perm], actions[:, :, perm])
+        assert torch.allclose(moved, q[:, :, perm], atol=1e-5) == follows
+
+
+def test_the_masac_set_critic_is_centralised_and_reads_no_own_action():
+    from helpers import random_batch
+
+    learner = set_critic_learner("masac")
+    batch = random_batch(learner.spec, B=2)
+    x, actions = learner.inputs(batch)[:, :-1], batch["actions"]
+    q = masac_q(learner, x, actions)
+    changed = actions.clone()
+    changed[:, :, 1] = (changed[:, :, 1] + 1) % 5
+    q_changed = masac_q(learner, x, changed)
+    torch.testing.assert_close(q_changed[:, :, 1], q[:, :, 1])  # UAV 1's own action is its output axis
+    assert not torch.allclose(q_changed[:, :, 0], q[:, :, 0])  # UAV 0's critic sees UAV 1's action
+    seen = x.clone()
+    seen[:, 3:, 2] += 1.0  # UAV 2's observations from step 3 on
+    q_seen = masac_q(learner, seen, actions)
+    torch.testing.assert_close(q_seen[:, :3], q[:, :3])  # causal
+    assert not torch.allclose(q_seen[:, 3:, 0], q[:, 3:, 0])  # and UAV 0's critic sees them
+
+
+def test_the_maddpg_set_critic_follows_uavs_ignores_target_order_and_puts_own_actions_in_own_view():
+    learner = set_critic_learner("maddpg", n=4, m=3)
+    g = torch.Generator().manual_seed(1)
+    state = random_state(4, 3, lead=(2, 5))
+    stored = torch.nn.functional.one_hot(torch.randint(0, 5, (2, 5, 4), generator=g), 5).float()
+    own = torch.nn.functional.one_hot(torch.randint(0, 5, (2, 5, 4), generator=g), 5).float()
+    q = learner.critic(state, own, stored)  # [B, T, n]
+    uavs, targets = [2, 0, 3, 1], [1, 2, 0]
+    moved = learner.critic(permute_state(state, 4, 3, uavs, targets), own[:, :, uavs], stored[:, :, uavs])
+    torch.testing.assert_close(moved, q[:, :, uavs])
+    # critic i reads UAV i's action from `own` and the others' from `stored`
+    own_changed = own.clone()
+    own_changed[:, :, 1] = torch.roll(own_changed[:, :, 1], 1, dims=-1)
+    q_own = learner.critic(state, own_changed, stored)
+    assert not torch.allclose(q_own[:, :, 1], q[:, :, 1])
+    torch.testing.assert_close(q_own[:, :, [0, 2, 3]], q[:, :, [0, 2, 3]])
+    stored_changed = stored.clone()
+    stored_changed[:, :, 1] = torch.roll(stored_changed[:, :, 1], 1, dims=-1)
+    q_stored = learner.critic(state, own, stored_changed)
+    torch.testing.assert_close(q_stored[:, :, 1], q[:, :, 1])
+    assert not torch.allclose(q_stored[:, :, [0, 2, 3]], q[:, :, [0, 2, 3]])
+    with pytest.raises(ValueError, match="own_actions and other_actions"):
+        learner.critic.encode(state)

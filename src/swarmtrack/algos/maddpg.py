@@ -20,6 +20,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ..nn.sets import StateLayout, StateSetEncoder
 from ..settings import Bound, above, at_least, between
 from .base import EnvSpec, LearnerConfig, RecurrentLearner, gradient_step
 
@@ -50,7 +51,8 @@ class MADDPGConfig(LearnerConfig):
 
 
 class JointActionCritic(nn.Module):
-    """Q_i(s, a_1..a_n): an MLP over the global state, every agent's one-hot action and agent i's id."""
+    """Q_i(s, a_1..a_n): an MLP over the global state, every agent's one-hot action and agent i's id
+    (``state_encoder=flat``, the paper's reading)."""
 
     def __init__(self, spec: EnvSpec, hidden_dim: int):
         super().__init__()
@@ -59,11 +61,33 @@ class JointActionCritic(nn.Module):
                                  nn.Linear(hidden_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, 1))
         self.n = n
 
-    def forward(self, state: torch.Tensor, joint: torch.Tensor) -> torch.Tensor:
-        """state [B, T, S], joint [B, T, n_critics, n*A] (one joint action per agent's critic) -> [B, T, n]."""
-        B, T, n, _ = joint.shape
+    def forward(self, state: torch.Tensor, own: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+        """state [B, T, S], own and others one-hot [B, T, n, A] -> [B, T, n]: critic i reads agent i's action
+        from ``own`` and every other agent's from ``others`` (the same tensor but in the actor step)."""
+        B, T, n, A = others.shape
+        if own is others:
+            joint = others.reshape(B, T, 1, n * A).expand(B, T, n, n * A)
+        else:
+            mask = torch.eye(n, dtype=own.dtype).reshape(1, 1, n, n, 1)  # [.., critic i, agent j, 1]
+            joint = (mask * own.unsqueeze(2) + (1 - mask) * others.unsqueeze(2)).reshape(B, T, n, n * A)
         ids = torch.eye(n, dtype=state.dtype).expand(B, T, n, n)
         return self.net(torch.cat([state.unsqueeze(2).expand(B, T, n, -1), joint, ids], -1)).squeeze(-1)
+
+
+class SetJointActionCritic(nn.Module):
+    """Q_i(s, a_1..a_n) read as sets from UAV i's point of view (``state_encoder=sets``): the state set
+    encoder (nn/sets.py) with each UAV's one-hot action in its token, UAV i's own action in its own
+    token, then a 2-layer head. Critic i needs no id to find its own UAV's part of the state and of the
+    joint action, and no weight depends on n or m."""
+
+    def __init__(self, layout: StateLayout, n_actions: int, hidden_dim: int):
+        super().__init__()
+        self.encode = StateSetEncoder(layout, hidden_dim, action_dim=n_actions)
+        self.head = nn.Sequential(nn.Linear(hidden_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, 1))
+
+    def forward(self, state: torch.Tensor, own: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+        """As JointActionCritic.forward: [B, T, n]."""
+        return self.head(self.encode(state, own, others)).squeeze(-1)
 
 
 def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
@@ -77,40 +101,35 @@ class MADDPG(RecurrentLearner):
 
     def __init__(self, spec: EnvSpec, cfg: MADDPGConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.init_actor_critic(spec, cfg, lambda sizes: {"critic": JointActionCritic(sizes, cfg.hidden_dim)})
-
-    def _joint(self, onehot: torch.Tensor) -> torch.Tensor:
-        """[B, T, n, A] -> the same joint action for every agent's critic: [B, T, n, n*A]."""
-        B, T, n, A = onehot.shape
-        return onehot.reshape(B, T, 1, n * A).expand(B, T, n, n * A)
+        layout = spec.state_layout(cfg)
+        self.init_actor_critic(spec, cfg, lambda sizes: {
+            "critic": JointActionCritic(sizes, cfg.hidden_dim) if layout is None
+            else SetJointActionCritic(layout, spec.n_actions, cfg.hidden_dim)})
 
     @torch.no_grad()
     def targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """y_i,t = r_t + gamma Q_i'(s_{t+1}, a'_{t+1}), a' hard Gumbel-softmax actions of the target actors."""
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         next_actions = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)
-        q_next = self.target_critic(batch["state"], self._joint(next_actions))  # [B, T+1, n]
+        q_next = self.target_critic(batch["state"], next_actions, next_actions)  # [B, T+1, n]
         reward = self.agent_rewards(batch)  # the team reward for every agent, or each one's own share
         return reward + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
 
     def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
         T = y.shape[1]
         onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()
-        q = self.critic(batch["state"][:, :T], self._joint(onehot))  # [B, T, n]
+        q = self.critic(batch["state"][:, :T], onehot, onehot)  # [B, T, n]
         loss = F.mse_loss(q, y)
         grad = gradient_step(self.critic_opt, loss, self.critic.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad
 
     def actor_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor]):
         T = batch["actions"].shape[1]
-        n, A = self.spec.n_agents, self.spec.n_actions
         logits, _ = self.actor(x[:, :T])  # [B, T, n, A]
         own = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)  # straight-through
-        stored = F.one_hot(batch["actions"], A).float()
-        mask = torch.eye(n, dtype=own.dtype).reshape(1, 1, n, n, 1)  # [.., critic i, agent j, 1]
-        joint = mask * own.unsqueeze(2) + (1 - mask) * stored.unsqueeze(2)  # agent i's own action in critic i
+        stored = F.one_hot(batch["actions"], self.spec.n_actions).float()
         self.critic.requires_grad_(False)  # gradients flow through the critic to the actions only
-        q = self.critic(batch["state"][:, :T], joint.reshape(*joint.shape[:3], n * A))
+        q = self.critic(batch["state"][:, :T], own, stored)  # agent i's own action in critic i, the rest stored
         self.critic.requires_grad_(True)
         loss = -q.mean() + self.cfg.logits_reg * (logits**2).mean()
         grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)

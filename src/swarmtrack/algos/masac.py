@@ -22,6 +22,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ..nn.sets import pool_others
 from .base import EnvSpec, gradient_step
 from .soft import SoftActorCritic, SoftConfig
 
@@ -56,8 +57,10 @@ class CentralCritic(nn.Module):
                                   nn.Linear(hidden_dim, A))
         self.hidden_dim = hidden_dim
 
-    def history(self, obs: torch.Tensor) -> torch.Tensor:
-        """obs [B, T, n, D] -> per-agent summaries of the joint history [B, T, n, H]."""
+    def history(self, x: torch.Tensor) -> torch.Tensor:
+        """Agent inputs x [B, T, n, in] (their featurised observations [.., :D] are read) -> per-agent
+        summaries of the joint history [B, T, n, H]."""
+        obs = x[..., : self.spec.obs_dim]
         B, T, n, _ = obs.shape
         joint = obs.reshape(B, T, 1, -1).expand(B, T, n, -1)
         ids = torch.eye(n, dtype=obs.dtype).expand(B, T, n, n)
@@ -73,12 +76,39 @@ class CentralCritic(nn.Module):
         return self.head(torch.cat([hist, others], -1))
 
 
+class SetCentralCritic(nn.Module):
+    """Q_i(tau, a_-i, .) read as sets (``state_encoder=sets``): each UAV's own history through a recurrent
+    network like the actor's (the entity-set encoder with ``encoder=sets``), h_j; the other UAVs as a
+    set of tokens relu(Linear([h_j, onehot(a_j)])), pooled by mean and max over j != i; a 2-layer head
+    over [h_i, pooled] gives one value per own action. Still centralised (every UAV's history and action
+    reaches critic i), but UAV i's part is its own by construction instead of found by the one-hot id,
+    and no weight depends on n or m."""
+
+    def __init__(self, sizes: EnvSpec, cfg: MASACConfig):
+        super().__init__()
+        H, A = cfg.hidden_dim, sizes.n_actions
+        self.own = sizes.agent_net(cfg, H)
+        self.other = nn.Linear(H + A, H)
+        self.head = nn.Sequential(nn.Linear(3 * H, H), nn.ReLU(), nn.Linear(H, A))
+
+    def history(self, x: torch.Tensor) -> torch.Tensor:
+        """Agent inputs x [B, T, n, in] -> each UAV's history h [B, T, n, H]."""
+        return self.own(x)[0]
+
+    def values(self, hist: torch.Tensor, actions_onehot: torch.Tensor) -> torch.Tensor:
+        """hist [B, T, n, H], actions one-hot [B, T, n, A] -> Q_i(tau, a_-i, .) [B, T, n, A]."""
+        others = pool_others(F.relu(self.other(torch.cat([hist, actions_onehot], -1))))
+        return self.head(torch.cat([hist, others], -1))
+
+
 class MASAC(SoftActorCritic):
     name = "masac"
 
     def __init__(self, spec: EnvSpec, cfg: MASACConfig, seed: int = 0):
         torch.manual_seed(seed)
-        self.init_actor_critic(spec, cfg, lambda sizes: {"critic": CentralCritic(sizes, cfg.hidden_dim)})
+        self.init_actor_critic(spec, cfg, lambda sizes: {
+            "critic": CentralCritic(sizes, cfg.hidden_dim) if spec.state_layout(cfg) is None
+            else SetCentralCritic(sizes, cfg)})
         self.init_temperature(spec, cfg)
         self.generator = torch.Generator().manual_seed(seed + 7)  # the sampled other agents' actions
 
@@ -95,16 +125,16 @@ class MASAC(SoftActorCritic):
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         log_pi = F.log_softmax(logits, -1)
         pi = log_pi.exp()
-        hist = self.target_critic.history(self.features(batch["obs"]))  # [B, T+1, n, H]
+        hist = self.target_critic.history(x)  # [B, T+1, n, H]
         q = self.target_critic.values(hist, self._sample(pi))  # others' next actions drawn from pi'
         v = (pi * (q - alpha * log_pi)).sum(-1)  # [B, T+1, n]
         reward = self.agent_rewards(batch)  # the team reward for every agent, or each one's own share
         return reward + self.cfg.gamma * v[:, 1:]  # a time-limit end bootstraps
 
-    def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
+    def critic_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor], y: torch.Tensor):
         T = y.shape[1]
         onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()  # [B, T, n, A]
-        hist = self.critic.history(self.features(batch["obs"][:, :T]))
+        hist = self.critic.history(x[:, :T])
         q = self.critic.values(hist, onehot)  # [B, T, n, A]
         q_taken = q.gather(-1, batch["actions"].unsqueeze(-1)).squeeze(-1)
         loss = F.mse_loss(q_taken, y)  # eq. 1, averaged over agents and steps
@@ -119,7 +149,7 @@ class MASAC(SoftActorCritic):
         log_pi = F.log_softmax(logits, -1)
         pi = log_pi.exp()
         with torch.no_grad():
-            hist = self.critic.history(self.features(batch["obs"][:, :T]))
+            hist = self.critic.history(x[:, :T])
             q = self.critic.values(hist, self._sample(pi.detach()))  # [B, T, n, A]
         loss = (pi * (alpha * log_pi - q)).sum(-1).sum(-1).mean()
         grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)
@@ -128,7 +158,7 @@ class MASAC(SoftActorCritic):
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         x = self.inputs(batch)
         y = self.targets(x, batch)
-        critic_loss, critic_grad = self.critic_step(batch, y)
+        critic_loss, critic_grad = self.critic_step(x, batch, y)
         actor_loss, actor_grad, entropy = self.actor_step(x, batch, y.shape[1])
         alpha_loss = self.alpha_step(entropy)
         self.updates += 1

@@ -159,28 +159,59 @@ class StateSetEncoder(nn.Module):
     the other UAVs and every target as sets of tokens (their position relative to it, heading, and a
     UAV's last turn), each set through one Linear layer and ReLU and pooled by mean and max, mixed by
     one Linear layer and ReLU. No weight depends on n or m, and permuting UAVs or targets permutes the
-    embeddings the same way (``tests/test_sets.py``)."""
+    embeddings the same way (``tests/test_sets.py``).
 
-    def __init__(self, layout: StateLayout, hidden_dim: int):
+    With ``action_dim`` > 0 (MADDPG's critic) each UAV's token also carries an action (one-hot): UAV i's
+    own token ``own_actions[..., i, :]``, and its token in the others' sets ``other_actions[..., i, :]``,
+    so that a critic can put a sampled action in UAV i's own view beside the others' stored ones."""
+
+    def __init__(self, layout: StateLayout, hidden_dim: int, action_dim: int = 0):
         super().__init__()
         self.layout = layout  # not a weight
-        self.own = nn.Linear(UAV_STATE_FEATURES + 1, hidden_dim)
-        self.uav = nn.Linear(UAV_STATE_FEATURES, hidden_dim)
+        self.action_dim = action_dim
+        self.own = nn.Linear(UAV_STATE_FEATURES + 1 + action_dim, hidden_dim)
+        self.uav = nn.Linear(UAV_STATE_FEATURES + action_dim, hidden_dim)
         self.target = nn.Linear(TARGET_STATE_FEATURES, hidden_dim)
         self.mix = nn.Linear(5 * hidden_dim, hidden_dim)
 
-    def forward(self, state: torch.Tensor) -> torch.Tensor:
+    def forward(self, state: torch.Tensor, own_actions: torch.Tensor | None = None,
+                other_actions: torch.Tensor | None = None) -> torch.Tensor:
+        """state [..., S] (and, with action_dim, own_actions and other_actions [..., n, A]) -> [..., n, H]."""
         uavs, targets, time = self.layout.split(state)
         n = uavs.shape[-2]
+        own_values = torch.cat([uavs, time[..., None, :].expand(*uavs.shape[:-1], 1)], -1)
+        seen_values = uavs[..., 2:]  # what another UAV sees of one, besides its relative position
+        if self.action_dim:
+            if own_actions is None or other_actions is None:
+                raise ValueError("this state encoder reads every UAV's action: give own_actions and other_actions")
+            lead = torch.broadcast_shapes(uavs.shape[:-1], own_actions.shape[:-1], other_actions.shape[:-1])
+            own_values = torch.cat([own_values.expand(*lead, -1), own_actions.expand(*lead, -1)], -1)
+            seen_values = torch.cat([seen_values.expand(*lead, -1), other_actions.expand(*lead, -1)], -1)
+        lead = seen_values.shape[:-2]
         here = uavs[..., :, None, :2]  # [..., n, 1, 2]
-        others = torch.cat([uavs[..., None, :, :2] - here, uavs[..., None, :, 2:].expand(*uavs.shape[:-1], n, 3)], -1)
-        not_self = ~torch.eye(n, dtype=torch.bool).expand(*uavs.shape[:-2], n, n)
+        others = torch.cat([(uavs[..., None, :, :2] - here).expand(*lead, n, n, 2),
+                            seen_values[..., None, :, :].expand(*lead, n, n, seen_values.shape[-1])], -1)
+        not_self = ~torch.eye(n, dtype=torch.bool).expand(*lead, n, n)
         seen = torch.cat([targets[..., None, :, :2] - here,
                           targets[..., None, :, 2:].expand(*uavs.shape[:-1], targets.shape[-2], 2)], -1)
-        own = F.relu(self.own(torch.cat([uavs, time[..., None, :].expand(*uavs.shape[:-1], 1)], -1)))
+        own = F.relu(self.own(own_values))
         pooled_uavs = masked_pool(F.relu(self.uav(others)), not_self)
         pooled_targets = masked_pool(F.relu(self.target(seen)), torch.ones(seen.shape[:-1], dtype=torch.bool))
-        return F.relu(self.mix(torch.cat([own, pooled_uavs, pooled_targets], -1)))
+        return F.relu(self.mix(torch.cat([own, pooled_uavs, pooled_targets.expand(*lead, n, -1)], -1)))
+
+
+def pool_others(tokens: torch.Tensor) -> torch.Tensor:
+    """tokens [..., n, H] >= 0 -> [..., n, 2H]: for each i, the mean and the max over the tokens j != i
+    (zeros for a single UAV). The leave-one-out max is the largest token unless that is i's own, then
+    the second largest; no [n, n] tensor is made."""
+    n = tokens.shape[-2]
+    if n == 1:
+        return tokens.new_zeros(*tokens.shape[:-1], 2 * tokens.shape[-1])
+    mean = (tokens.sum(-2, keepdim=True) - tokens) / (n - 1)
+    top, where = tokens.topk(2, dim=-2)  # [..., 2, H]
+    own = torch.arange(n, device=tokens.device).reshape(n, 1)
+    peak = torch.where(where[..., :1, :] == own, top[..., 1:, :], top[..., :1, :])
+    return torch.cat([mean, peak], -1)
 
 
 class SetMonotonicMixer(nn.Module):

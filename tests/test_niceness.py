@@ -54,10 +54,14 @@ def test_the_work_runs_at_the_nice_value_and_its_status_comes_back(tmp_path):
         assert report["parent_nice"] == os.getpriority(os.PRIO_PROCESS, 0)  # the caller keeps its priority
 
 
+# Ctrl-C as from a terminal: a job started in the background by a non-interactive shell (`cmd &`)
+# inherits SIGINT ignored, and so would this script and its niced child, which then sleeps on.
 INTERRUPTIBLE = """
-import sys, time
+import signal, sys, time
 from pathlib import Path
 from swarmtrack.niceness import run_niced
+
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 def work():
     Path(sys.argv[1]).write_text("started")

@@ -7,8 +7,12 @@ deterministic actors trained through a straight-through Gumbel-softmax, with sof
   straight-through Gumbel-softmax sample of its current actor and the others' actions as stored;
 - after every gradient step: ``theta' <- (1 - tau) theta' + tau theta``.
 
-Acting samples from softmax(logits) (the Gumbel-max trick makes that the hard Gumbel-softmax sample);
-evaluation is greedy. Shapes as in fmasac.py.
+The critic reads the flat state, the joint action and agent i's id (``JointActionCritic``), or, with
+``state_encoder=sets``, the state as sets seen from UAV i with each UAV's action in its token
+(``SetJointActionCritic``).
+
+Acting samples from softmax(logits) (the Gumbel-max trick makes that the hard Gumbel-softmax
+sample); evaluation is greedy. Shapes as in fmasac.py.
 """
 
 from __future__ import annotations

@@ -11,6 +11,10 @@ exact sum while the other agents' actions are drawn from their policies, as in t
   agents' actions drawn from their current policies;
 - one global temperature, as in FMASAC; hard target copies every target_update_interval episodes.
 
+The critic reads every agent's observations flat with agent i's one-hot id (``CentralCritic``, the
+paper's reading), or, with ``state_encoder=sets``, each agent's own history beside the others' pooled
+with their actions (``SetCentralCritic``: no id, no weight sized by n).
+
 Shapes as in fmasac.py: ``obs [B, T+1, n, D]``, ``state [B, T+1, S]``, ``actions [B, T, n]``.
 """
 

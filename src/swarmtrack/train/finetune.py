@@ -4,10 +4,10 @@ The new run is an ordinary run (its own folder, seed, environment and budget); o
 weights come from the source checkpoint. Every network of the new learner whose weights have the
 same names and shapes as the source's is copied, its target copy included; the others start fresh
 from the run's seed. An entity-set learner (``encoder="sets"``) trained on one swarm size therefore
-keeps its actor and its per-agent critics on any other size, while a network that reads the global
-state (FMASAC's mixer, MAPPO's value, MASAC's and MADDPG's critics) starts fresh when n or m
-changes. The temperature of a soft learner is copied too, so a fine-tuned policy keeps the entropy it
-was trained to; optimiser moments, counters and the replay buffer start empty.
+keeps its actor and its per-agent critics on any other size, while a centralised network read flat
+(FMASAC's mixer, MAPPO's value, MASAC's and MADDPG's critics) starts fresh when n or m changes; with
+``state_encoder="sets"`` those are kept too. The temperature of a soft learner is copied too, so a
+fine-tuned policy keeps the entropy it was trained to; optimiser moments, counters and the replay buffer start empty.
 
 config.yaml records where the weights came from (``init_from``: the source run, its checkpoint, the
 steps it had trained, the SHA-256 of its state file, and which networks were copied), so a fine-tuned

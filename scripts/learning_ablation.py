@@ -83,13 +83,25 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "mappo defaults + entropy 0.003": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "entropy_coef": 0.003}),
     "mappo + body, GRU 128": ("mappo", 1_005_000, {**MAPPO_PAPER, "obs_frame": "body", "hidden_dim": 128}),
     # the other two baselines at today's defaults (FMASAC's treatment): the table's last rows
-    "masac defaults": ("masac", 1_005_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets"}),
+    "masac defaults": ("masac", 1_005_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
+                                            "state_encoder": "flat"}),  # the defaults before the sets critic
     "maddpg defaults": ("maddpg", 1_005_000, {k: v for k, v in {**INDIVIDUAL, "target_memory": True,
                                                               "encoder": "sets"}.items()
                                               if k not in ("target_entropy_fraction", "actor_lr")}),
+    # one change to each: the critic (MAPPO: the value) reads every UAV's view as sets (no id to find its
+    # own part by)
+    "mappo defaults + value as sets": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "target_memory": True,
+                                                            "encoder": "sets", "state_encoder": "sets"}),
+    "masac defaults + critic as sets": ("masac", 300_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
+                                                           "state_encoder": "sets"}),
+    "maddpg defaults + critic as sets": ("maddpg", 300_000, {k: v for k, v in {
+        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets"}.items()
+        if k not in ("target_entropy_fraction", "actor_lr")}),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
-TRAIN_ORDER = (("masac defaults", (0, 1, 2)), ("maddpg defaults", (0, 1, 2)),  # the newest rows, first
+TRAIN_ORDER = (("masac defaults + critic as sets", (0, 1, 2)), ("maddpg defaults + critic as sets", (0, 1, 2)),
+               ("masac defaults", (0, 1, 2)), ("maddpg defaults", (0, 1, 2)),  # the newest rows, first
+               ("mappo defaults + value as sets", (0, 1, 2)),
                ("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
                ("mappo defaults + target memory", (0, 1, 2)), ("mappo defaults + entropy 0.003", (0,)),
                ("+ individual credit", (2, 3, 4)), ("+ individual credit, target memory", (0, 1)),
@@ -125,7 +137,8 @@ FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
            "+ SER relabelled, reward scale 0.1": "defaults--reward-scale-0-1"}
 # today's defaults (check_defaults makes sure they are)
 DEFAULT_ROWS = ("+ individual credit, target memory, sets", "mappo defaults + target memory, sets")
-BASELINE_ROWS = ("masac defaults", "maddpg defaults")  # also today's defaults, checked like the two above
+# also today's defaults, checked like the two above
+BASELINE_ROWS = ("masac defaults + critic as sets", "maddpg defaults")
 
 
 def run_dir(name: str, seed: int) -> Path:

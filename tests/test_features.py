@@ -215,6 +215,10 @@ def test_a_run_saved_before_a_setting_existed_loads_with_the_value_it_was_traine
     assert spec.algo_config.credit == "individual"
     assert not loaded.train.relabel_ser
     assert spec.algo_config.obs_frame == "body"  # today's default, for new runs only
+    masac = yaml.safe_load(RunSpec.from_settings("masac", "3v3", 0, {}).to_yaml())
+    del masac["algo_config"]["state_encoder"]  # a MASAC run from before the sets critic: trained flat
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(masac))
+    assert RunSpec.load(tmp_path).algo_config.state_encoder == "flat"
     for name, entry in ALGOS.items():
         assert hasattr(entry.config(), "obs_frame"), name
 
@@ -238,11 +242,14 @@ def test_the_paper_settings_are_one_flag_away():
     assert RunSpec.from_settings("mappo-paper", "3v3", 0, {}).train.num_envs == 16
     for algo in ("masac", "maddpg", "mappo"):
         paper_inputs = RunSpec.from_settings(f"{algo}-paper", "3v3", 0, {}).algo_config
-        assert (paper_inputs.obs_frame, paper_inputs.target_memory, paper_inputs.credit, paper_inputs.encoder) == (
-            "world", False, "team", "slots")
+        assert (paper_inputs.obs_frame, paper_inputs.target_memory, paper_inputs.credit, paper_inputs.encoder,
+                paper_inputs.state_encoder) == ("world", False, "team", "slots", "flat")
         our_inputs = RunSpec.from_settings(algo, "3v3", 0, {}).algo_config
         assert (our_inputs.obs_frame, our_inputs.target_memory, our_inputs.credit, our_inputs.encoder) == (
             "body", True, "individual", "sets")
+    assert RunSpec.from_settings("masac", "3v3", 0, {}).algo_config.state_encoder == "sets"  # ours, measured
+    for algo in ("fmasac", "mappo", "maddpg"):  # the sets critic is one flag away for them (docs/learning.md)
+        assert RunSpec.from_settings(algo, "3v3", 0, {}).algo_config.state_encoder == "flat"
     # the ablations change one setting of the learner they ablate
     assert not RunSpec.from_settings("fmasac-paper-no-ser", "3v3", 0, {}).train.use_ser
     assert not RunSpec.from_settings("fmasac-paper-fixed-alpha", "3v3", 0, {}).algo_config.learn_alpha

@@ -79,7 +79,7 @@ def test_a_run_folder_replaces_its_carried_entry_and_its_numbers_stay_once_the_f
     monkeypatch.setattr(ablation, "measured", lambda name, seed: on_disk.get((name, seed)))
     rows, _, _ = ablation.variant_rows(ablation.updated_record())
     assert rows[0] == "| fmasac paper | none | 0 1 | **0.100** (0.100) |  | **-27** (-27) |  |  | 23.6 |"
-    assert rows[-1] == ("| masac defaults **(defaults)** | credit=individual | 0 |  | **0.700** (0.700) |  | "
+    assert rows[-1] == ("| masac defaults | credit=individual | 0 |  | **0.700** (0.700) |  | "
                         "**200** (200) | **1.80** (1.80) | 40.0 |")
     on_disk.clear()  # the folders are lost: the record keeps what was measured in them
     assert ablation.variant_rows(ablation.updated_record())[0] == rows

@@ -24,7 +24,8 @@ class AlgoEntry:
 # The paper's settings as this project first implemented them (Table 4, world-frame inputs), for each
 # learner: what `<algo>-paper` restores over today's defaults. Measured in results/learning_ablation.md.
 # (credit "team": every UAV learns from the team reward)
-PAPER_INPUTS = {"obs_frame": "world", "target_memory": False, "credit": "team", "encoder": "slots"}
+PAPER_INPUTS = {"obs_frame": "world", "target_memory": False, "credit": "team", "encoder": "slots",
+                "state_encoder": "flat"}
 PAPER_SOFT = {**PAPER_INPUTS, "target_entropy_fraction": None, "actor_lr": 1e-4}
 PAPER_TRAIN = {"relabel_ser": False}  # replayed rewards as collected
 FMASAC_TRAIN = {"updates_per_episode": 1.0, "batch_size": 32}  # ours; TrainConfig holds the paper's

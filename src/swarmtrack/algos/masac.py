@@ -45,6 +45,11 @@ class MASACConfig(SoftConfig):
     target_entropy_fraction: float | None = 0.3
     """H_target = 0.3 log N_a (ours, as FMASAC's; the paper's -1 cannot be reached by a categorical
     policy: ``masac-paper``)."""
+    state_encoder: str = "sets"
+    """The critic reads each UAV's view as sets (ours, ``SetCentralCritic``) instead of every UAV's
+    observations flat with the one-hot id (``flat``, the paper's reading and ``masac-paper``'s): 3v3
+    held-out success at 300k steps 0.017 and 0.040 (flat, seeds 0 1) against 0.807 (seed 0),
+    docs/learning.md point 7."""
 
 
 class CentralCritic(nn.Module):

@@ -133,7 +133,8 @@ class LearnerConfig:
     0-3), 0.750 -> 0.833 at 1M (seeds 0 1 against 0); MAPPO 0.674 -> 0.817 at 300k and 0.734 -> 0.795
     at 1M (seeds 0-4). An update costs about twice as much."""
     state_encoder: str = "flat"
-    """How the centralised networks read the swarm: "flat" (the paper's, and today's default), networks
+    """How the centralised networks read the swarm: "flat" (the paper's, and the default of every learner
+    but MASAC, whose config changes it), networks
     over the flat global state (FMASAC's mixer, MAPPO's value, MADDPG's critic) or over every UAV's
     observations side by side (MASAC's critic), whose size fixes n and m and whose per-UAV critics find
     their own UAV's part by its one-hot id; "sets" (ours, nn/sets.py and each learner's file), each UAV's

@@ -48,8 +48,8 @@ class MASACConfig(SoftConfig):
     state_encoder: str = "sets"
     """The critic reads each UAV's view as sets (ours, ``SetCentralCritic``) instead of every UAV's
     observations flat with the one-hot id (``flat``, the paper's reading and ``masac-paper``'s): 3v3
-    held-out success at 300k steps 0.017 and 0.040 (flat, seeds 0 1) against 0.807 (seed 0),
-    docs/learning.md point 7."""
+    held-out success at 300k steps 0.030 (flat, seeds 0-2) against 0.790 (seeds 0-2), docs/learning.md
+    point 7."""
 
 
 class CentralCritic(nn.Module):

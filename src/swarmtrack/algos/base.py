@@ -134,13 +134,13 @@ class LearnerConfig:
     at 1M (seeds 0-4). An update costs about twice as much."""
     state_encoder: str = "flat"
     """How the centralised networks read the swarm: "flat" (the paper's, and the default of every learner
-    but MASAC, whose config changes it), networks
-    over the flat global state (FMASAC's mixer, MAPPO's value, MADDPG's critic) or over every UAV's
-    observations side by side (MASAC's critic), whose size fixes n and m and whose per-UAV critics find
-    their own UAV's part by its one-hot id; "sets" (ours, nn/sets.py and each learner's file), each UAV's
-    view with the other UAVs and the targets as sets of tokens, pooled, so that with ``encoder=sets`` the
-    whole learner has no weight that depends on the swarm's size (a fine-tuned run on another size keeps
-    them too). Measured against "flat" on MASAC and MADDPG (docs/learning.md)."""
+    but MASAC, whose config changes it), networks over the flat global state (FMASAC's mixer, MAPPO's
+    value, MADDPG's critic) or over every UAV's observations side by side (MASAC's critic), whose size
+    fixes n and m and whose per-UAV critics find their own UAV's part by its one-hot id; "sets" (ours,
+    nn/sets.py and each learner's file), each UAV's view with the other UAVs and the targets as sets of
+    tokens, pooled, so that with ``encoder=sets`` the whole learner has no weight that depends on the
+    swarm's size (a fine-tuned run on another size keeps them too). Measured against "flat" on MASAC and
+    MADDPG (docs/learning.md)."""
     per_step_gru: bool = False
     """Unroll training episodes with a plain per-step GRUCell loop instead of the fused GRU (same
     numbers, slower: the reference `swarmtrack bench` times the fused one against)."""

@@ -86,8 +86,9 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "masac defaults": ("masac", 1_005_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
                                             "state_encoder": "flat"}),  # the defaults before the sets critic
     "maddpg defaults": ("maddpg", 1_005_000, {k: v for k, v in {**INDIVIDUAL, "target_memory": True,
-                                                              "encoder": "sets"}.items()
+                                                              "encoder": "sets", "critic_input": "state"}.items()
                                               if k not in ("target_entropy_fraction", "actor_lr")}),
+    # (the defaults before the history critic)
     # one change to each: the critic (MAPPO: the value) reads every UAV's view as sets (no id to find its
     # own part by)
     "mappo defaults + value as sets": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "target_memory": True,
@@ -95,11 +96,21 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     "masac defaults + critic as sets": ("masac", 300_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
                                                            "state_encoder": "sets"}),
     "maddpg defaults + critic as sets": ("maddpg", 300_000, {k: v for k, v in {
-        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets"}.items()
+        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets",
+        "critic_input": "state"}.items() if k not in ("target_entropy_fraction", "actor_lr")}),
+    # MADDPG's actor step against the others' current actions (EPyMARL's, and MASAC's) instead of the stored
+    "maddpg defaults + others' current actions": ("maddpg", 300_000, {k: v for k, v in {
+        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "others_actions": "current",
+        "critic_input": "state"}.items() if k not in ("target_entropy_fraction", "actor_lr")}),
+    # MADDPG's critic over every UAV's observation history (MASAC's set critic) instead of the state
+    "maddpg defaults + critic on histories": ("maddpg", 300_000, {k: v for k, v in {
+        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "critic_input": "histories"}.items()
         if k not in ("target_entropy_fraction", "actor_lr")}),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
-TRAIN_ORDER = (("masac defaults + critic as sets", (0, 1, 2)), ("maddpg defaults + critic as sets", (0, 1, 2)),
+TRAIN_ORDER = (("maddpg defaults + critic on histories", (0, 1, 2)),
+               ("maddpg defaults + others' current actions", (0, 1, 2)),
+               ("masac defaults + critic as sets", (0, 1, 2)), ("maddpg defaults + critic as sets", (0, 1, 2)),
                ("masac defaults", (0, 1, 2)), ("maddpg defaults", (0, 1, 2)),  # the newest rows, first
                ("mappo defaults + value as sets", (0, 1, 2)),
                ("+ individual credit", (0, 1)), ("mappo + body, 64/rollout, individual credit", (0, 1, 2, 3, 4)),
@@ -138,7 +149,7 @@ FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
 # today's defaults (check_defaults makes sure they are)
 DEFAULT_ROWS = ("+ individual credit, target memory, sets", "mappo defaults + target memory, sets")
 # also today's defaults, checked like the two above
-BASELINE_ROWS = ("masac defaults + critic as sets", "maddpg defaults")
+BASELINE_ROWS = ("masac defaults + critic as sets", "maddpg defaults + critic on histories")
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -175,8 +186,12 @@ def training_now(name: str, seed: int) -> bool:
 
 
 def running_trainings() -> int:
-    out = subprocess.run(["pgrep", "-f", "swarmtrack train"], capture_output=True, text=True).stdout
-    return len(out.split())
+    """Trainings on the machine, each counted once: `train --nice` works in a forked child of the same
+    command line, which is not another training."""
+    table = subprocess.run(["ps", "-eo", "pid=,ppid=,args="], capture_output=True, text=True).stdout
+    rows = [line.split(None, 2) for line in table.splitlines()]
+    pids = {row[0] for row in rows if len(row) == 3 and "swarmtrack train" in row[2]}
+    return sum(1 for row in rows if row[0] in pids and row[1] not in pids)
 
 
 def train(only: list[str] | None, jobs: int) -> None:

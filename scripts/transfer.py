@@ -136,6 +136,12 @@ class EvaluationRecord:
         from swarmtrack.io import read_json
 
         self.entries: dict[str, dict] = (read_json(path) if path.exists() else dict(carried()) if carried else {})
+        renamed = [entry for key, entry in self.entries.items()  # keys are "<run folder> on <size>"
+                   if key.rsplit(" on ", 1)[0] in RECORDED_BEFORE_RENAME and entry["label"] in RENAMED_LABELS]
+        for entry in renamed:
+            entry["label"] = RENAMED_LABELS[entry["label"]]
+        if renamed and path.exists():
+            self.save()  # the committed record names the rows as the tables made from it do
 
     def keep(self, key: str, entry: dict, compute) -> dict:
         """The record's entry for key; if it lacks one for this checkpoint, ``entry`` with the scores that
@@ -318,6 +324,12 @@ MASAC_SIZE_SPECIFIC = "MASAC trained on the size (defaults)"
 MASAC_SIZE_SPECIFIC_B10 = "MASAC trained on the size (defaults, batch_size=10)"
 MADDPG_SIZE_SPECIFIC = "MADDPG trained on the size (defaults)"
 MADDPG_SIZE_SPECIFIC_B10 = "MADDPG trained on the size (defaults, batch_size=10)"
+# MADDPG's defaults before its critic read the UAVs' histories (critic_input=state)
+MADDPG_STATE_CRITIC = "MADDPG trained on the size (critic on the state)"
+MADDPG_STATE_CRITIC_B10 = "MADDPG trained on the size (critic on the state, batch_size=10)"
+# rows renamed after they were recorded (the defaults they name changed): the record's label -> today's
+RENAMED_LABELS = {MADDPG_SIZE_SPECIFIC: MADDPG_STATE_CRITIC, MADDPG_SIZE_SPECIFIC_B10: MADDPG_STATE_CRITIC_B10}
+RECORDED_BEFORE_RENAME = frozenset({"runs/sizes/maddpg_5v5_seed0", "runs/sizes/maddpg_10v10_b10_seed0"})
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
              FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",
@@ -327,7 +339,8 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*",
              MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*",
              MASAC_SIZE_SPECIFIC: "masac_SIZE_seed*", MASAC_SIZE_SPECIFIC_B10: "masac_SIZE_b10_seed*",
-             MADDPG_SIZE_SPECIFIC: "maddpg_SIZE_seed*", MADDPG_SIZE_SPECIFIC_B10: "maddpg_SIZE_b10_seed*"}
+             MADDPG_SIZE_SPECIFIC: "maddpg_SIZE_seed*", MADDPG_SIZE_SPECIFIC_B10: "maddpg_SIZE_b10_seed*",
+             MADDPG_STATE_CRITIC: "maddpg_SIZE_state_seed*", MADDPG_STATE_CRITIC_B10: "maddpg_SIZE_b10_state_seed*"}
 
 
 # the learned rows of the sizes tables, in the order shown (transfer_sizes.md, tracking_behaviour_sizes.md)
@@ -496,7 +509,8 @@ TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, 
                               FMASAC_NO_COLLISION_B10),
                    "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_SAFE200, MAPPO_SAFE100, MAPPO_NO_COLLISION),
                    "masac": (MASAC_SIZE_SPECIFIC, MASAC_SIZE_SPECIFIC_B10),
-                   "maddpg": (MADDPG_SIZE_SPECIFIC, MADDPG_SIZE_SPECIFIC_B10)}
+                   "maddpg": (MADDPG_SIZE_SPECIFIC, MADDPG_SIZE_SPECIFIC_B10, MADDPG_STATE_CRITIC,
+                              MADDPG_STATE_CRITIC_B10)}
 TABLE5_SEEDS = 5  # the paper's protocol
 
 
@@ -510,8 +524,9 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
              f"protocol is {TABLE5_SEEDS} seeds of 1,005,000 steps; the interval is the percentile bootstrap over "
              "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
              "a full 10v10 run here, beside another run, is about 30 minutes for MAPPO, 40 for MADDPG and 52 to 58 "
-             "for FMASAC at batch_size=10, and MASAC's costs more (`docs/speed.md`); runs are ranked "
-             "FMASAC and MAPPO first, then the rest. `results/REPORT.md` has the same table for the paper's "
+             "for FMASAC at batch_size=10, and MASAC's more (86 minutes, beside one or two others; "
+             "`docs/speed.md`); runs are ranked FMASAC and MAPPO first, then the rest. `results/REPORT.md` has "
+             "the same table for the paper's "
              "settings. Our targets tracked are distinct targets, each counted once however many UAVs hold it; the "
              "paper's equal its success rate times n in every row of its Table 5, a count of successful UAVs, so "
              "they say nothing of how many distinct targets its UAVs held. Its FMASAC returns are about half our "

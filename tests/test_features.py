@@ -219,6 +219,10 @@ def test_a_run_saved_before_a_setting_existed_loads_with_the_value_it_was_traine
     del masac["algo_config"]["state_encoder"]  # a MASAC run from before the sets critic: trained flat
     (tmp_path / "config.yaml").write_text(yaml.safe_dump(masac))
     assert RunSpec.load(tmp_path).algo_config.state_encoder == "flat"
+    maddpg = yaml.safe_load(RunSpec.from_settings("maddpg", "3v3", 0, {}).to_yaml())
+    del maddpg["algo_config"]["critic_input"]  # a MADDPG run from before the history critic: on the state
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(maddpg))
+    assert RunSpec.load(tmp_path).algo_config.critic_input == "state"
     for name, entry in ALGOS.items():
         assert hasattr(entry.config(), "obs_frame"), name
 
@@ -250,6 +254,8 @@ def test_the_paper_settings_are_one_flag_away():
     assert RunSpec.from_settings("masac", "3v3", 0, {}).algo_config.state_encoder == "sets"  # ours, measured
     for algo in ("fmasac", "mappo", "maddpg"):  # the sets critic is one flag away for them (docs/learning.md)
         assert RunSpec.from_settings(algo, "3v3", 0, {}).algo_config.state_encoder == "flat"
+    assert RunSpec.from_settings("maddpg", "3v3", 0, {}).algo_config.critic_input == "histories"  # ours, measured
+    assert RunSpec.from_settings("maddpg-paper", "3v3", 0, {}).algo_config.critic_input == "state"
     # the ablations change one setting of the learner they ablate
     assert not RunSpec.from_settings("fmasac-paper-no-ser", "3v3", 0, {}).train.use_ser
     assert not RunSpec.from_settings("fmasac-paper-fixed-alpha", "3v3", 0, {}).algo_config.learn_alpha

@@ -19,7 +19,7 @@ SPEC = EnvSpec(n_agents=3, n_actions=4, obs_dim=5, state_dim=7, episode_limit=5)
 
 
 def test_targets_by_brute_force():
-    learner = MADDPG(SPEC, MADDPGConfig(credit="team"), seed=0)  # the paper's: the team reward
+    learner = MADDPG(SPEC, MADDPGConfig(credit="team", critic_input="state"), seed=0)  # the paper's: team reward
     batch = random_batch()
     x = learner.inputs(batch)
     rng = torch.get_rng_state()
@@ -38,7 +38,7 @@ def test_targets_by_brute_force():
 
 
 def test_critic_sees_every_agents_action():
-    learner = MADDPG(SPEC, MADDPGConfig(), seed=0)
+    learner = MADDPG(SPEC, MADDPGConfig(critic_input="state"), seed=0)
     state = torch.randn(1, 1, 7)
     base = F.one_hot(torch.tensor([[[0, 1, 2]]]), 4).float()
     q0 = learner.critic(state, base, base)
@@ -60,11 +60,53 @@ def test_actor_step_trains_through_the_straight_through_sample_and_leaves_the_cr
     assert not all(torch.equal(a, b) for a, b in zip(actor, params(learner.actor), strict=True))
 
 
+def test_actor_loss_with_the_others_current_or_stored_actions_by_brute_force():
+    """others_actions="current": critic i sees agent i's straight-through sample and every other agent's
+    sample of its current actor, so the stored actions do not enter; "stored": they do."""
+    batch = random_batch()
+    other_actions = {**batch, "actions": (batch["actions"] + 1) % SPEC.n_actions}
+    for mode in ("current", "stored"):
+        losses = []
+        for b in (batch, other_actions):
+            learner = MADDPG(SPEC, MADDPGConfig(others_actions=mode, critic_input="state"), seed=0)
+            x = learner.inputs(batch)  # the same actor inputs (they hold the last actions): only the stored differ
+            torch.manual_seed(3)
+            with torch.no_grad():
+                logits, _ = learner.actor(x[:, :5])
+                a = F.gumbel_softmax(logits, tau=1.0, hard=True)  # [B, T, n, A]
+                stored = F.one_hot(b["actions"], 4).float()
+                q = torch.zeros(3, 5, 3)
+                for bb in range(3):
+                    for t in range(5):
+                        for i in range(3):
+                            joint = (a if mode == "current" else stored)[bb, t].clone()
+                            joint[i] = a[bb, t, i]
+                            inp = torch.cat([b["state"][bb, t], joint.reshape(-1), torch.eye(3)[i]])
+                            q[bb, t, i] = learner.critic.net(inp)[0]
+                expected = -q.mean() + 1e-3 * (logits**2).mean()
+            torch.manual_seed(3)
+            loss, _ = learner.actor_step(x, b)
+            assert abs(float(loss - expected)) < 1e-5
+            losses.append(float(loss))
+        assert (losses[0] == losses[1]) == (mode == "current")
+
+
+def test_actor_step_with_the_others_current_actions_moves_each_agent_through_its_own_slot_only():
+    learner = MADDPG(SPEC, MADDPGConfig(others_actions="current", critic_input="state"), seed=0)
+    batch = random_batch()
+    logits, _ = learner.actor(learner.inputs(batch)[:, :5])
+    own = F.gumbel_softmax(logits, tau=1.0, hard=True)
+    q = learner.critic(batch["state"][:, :5], own, own.detach())  # [B, T, n]
+    grad = torch.autograd.grad(q[..., 0].sum(), own)[0]  # critic 0's value
+    assert grad[..., 0, :].abs().sum() > 0 and grad[..., 1:, :].abs().sum() == 0
+
+
 def test_critic_step_leaves_the_actor():
     learner = MADDPG(SPEC, MADDPGConfig(), seed=0)
     batch = random_batch()
     actor = params(learner.actor)
-    learner.critic_step(batch, learner.targets(learner.inputs(batch), batch))
+    x = learner.inputs(batch)
+    learner.critic_step(x, batch, learner.targets(x, batch))
     assert all(torch.equal(a, b) for a, b in zip(actor, params(learner.actor), strict=True))
 
 

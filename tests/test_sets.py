@@ -230,13 +230,13 @@ def test_every_whole_learner_is_size_agnostic_with_state_encoder_sets(tmp_path):
             "eval_episodes=2", "checkpoint_interval=20", "state_encoder=sets"]
     off_policy = ["batch_size=4", "buffer_size=50"]
     for algo, extra in (("fmasac", [*off_policy, "credit=team"]), ("mappo", []), ("masac", off_policy),
-                        ("maddpg", off_policy)):
-        out = tmp_path / algo
+                        ("maddpg", off_policy), ("maddpg", [*off_policy, "critic_input=state"])):
+        out = tmp_path / f"{algo}{len(extra)}"
         assert main(["train", "--algo", algo, "--steps", "40", "--out", str(out), "--no-progress",
                      "--set", *tiny, *extra]) == 0
         from swarmtrack.train import Run
 
-        run = Run.create(tmp_path / f"{algo}_3v3", RunSpec.fine_tuned(out, {"n_uavs": 3, "n_targets": 3},
+        run = Run.create(tmp_path / f"{out.name}_3v3", RunSpec.fine_tuned(out, {"n_uavs": 3, "n_targets": 3},
                                                                          total_steps=20))
         assert set(run.spec.init_from["copied"]) >= set(run.learner.networks)  # every network fits another size
         run.close()
@@ -261,7 +261,9 @@ def set_critic_learner(algo: str, n: int = 3, m: int = 2, encoder: str = "sets")
     from swarmtrack.algos import MADDPG, MASAC, MADDPGConfig, MASACConfig
 
     cls, cfg = {"masac": (MASAC, MASACConfig), "maddpg": (MADDPG, MADDPGConfig)}[algo]
-    return cls(env_spec(make_config("3v3", n_uavs=n, n_targets=m)), cfg(state_encoder=encoder, hidden_dim=16), seed=0)
+    extra = {"critic_input": "state"} if algo == "maddpg" else {}  # MADDPG's critic on the state
+    return cls(env_spec(make_config("3v3", n_uavs=n, n_targets=m)), cfg(state_encoder=encoder, hidden_dim=16, **extra),
+               seed=0)
 
 
 def masac_q(learner, x: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -324,3 +326,44 @@ def test_the_maddpg_set_critic_follows_uavs_ignores_target_order_and_puts_own_ac
     assert not torch.allclose(q_stored[:, :, [0, 2, 3]], q[:, :, [0, 2, 3]])
     with pytest.raises(ValueError, match="own_actions and other_actions"):
         learner.critic.encode(state)
+
+
+def test_the_maddpg_history_critic_reads_masacs_values_at_the_own_action_and_every_uavs_history():
+    """critic_input=histories: Q_i(tau, a) is the per-action value of MASAC's set critic at UAV i's own
+    action, with the others' actions from `others`; it follows a permutation of UAVs, reads every UAV's
+    history causally, and learns with the whole learner."""
+    from helpers import random_batch
+
+    from swarmtrack.algos import MADDPG, MADDPGConfig
+
+    learner = MADDPG(env_spec(make_config("3v3", n_uavs=3, n_targets=2)),
+                     MADDPGConfig(critic_input="histories", hidden_dim=16), seed=0)
+    batch = random_batch(learner.spec, B=2)
+    x, actions = learner.inputs(batch)[:, :-1], batch["actions"]
+    g = torch.Generator().manual_seed(2)
+    own = torch.nn.functional.one_hot(torch.randint(0, 5, actions.shape, generator=g), 5).float()
+    stored = torch.nn.functional.one_hot(actions, 5).float()
+    q = learner.critic(x, own, stored)  # [B, T, n]
+    per_action = learner.critic.per_action
+    values = per_action.values(per_action.history(x), stored)  # [B, T, n, A]
+    for i in range(3):
+        at_own = values[:, :, i].gather(-1, own[:, :, i].argmax(-1, keepdim=True))[..., 0]
+        torch.testing.assert_close(q[:, :, i], at_own)
+    perm = [2, 0, 1]
+    torch.testing.assert_close(learner.critic(x[:, :, perm], own[:, :, perm], stored[:, :, perm]), q[:, :, perm])
+    stored_changed = stored.clone()
+    stored_changed[:, :, 1] = torch.roll(stored_changed[:, :, 1], 1, dims=-1)
+    q_stored = learner.critic(x, own, stored_changed)
+    torch.testing.assert_close(q_stored[:, :, 1], q[:, :, 1])  # UAV 1's own action comes from `own`
+    assert not torch.allclose(q_stored[:, :, 0], q[:, :, 0])
+    seen = x.clone()
+    seen[:, 3:, 2] += 1.0  # UAV 2's observations from step 3 on
+    q_seen = learner.critic(seen, own, stored)
+    torch.testing.assert_close(q_seen[:, :3], q[:, :3])
+    assert not torch.allclose(q_seen[:, 3:, 0], q[:, 3:, 0])
+    before = [p.detach().clone() for p in learner.critic.parameters()]
+    stats = learner.update(random_batch(learner.spec, B=2))
+    assert np.isfinite(stats["losses/critic"]) and np.isfinite(stats["losses/actor"])
+    assert not all(torch.equal(a, b) for a, b in zip(before, learner.critic.parameters(), strict=True))
+    with pytest.raises(ValueError, match="critic_input"):
+        MADDPGConfig(critic_input="observations")

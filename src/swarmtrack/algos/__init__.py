@@ -54,8 +54,10 @@ ALGOS: dict[str, AlgoEntry] = {
                                      about="the paper's ablation: no SER, paper settings"),
     "masac-paper": AlgoEntry(MASAC, MASACConfig, PAPER_SOFT, train_overrides=PAPER_TRAIN,
                              about="MASAC with the paper's settings"),
-    "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, PAPER_INPUTS, train_overrides=PAPER_TRAIN,
-                              about="MADDPG with world-frame inputs and rewards replayed as collected"),
+    "maddpg-paper": AlgoEntry(MADDPG, MADDPGConfig, {**PAPER_INPUTS, "critic_input": "state"},
+                              train_overrides=PAPER_TRAIN,
+                              about="MADDPG with world-frame inputs, critics on the state and rewards replayed "
+                                    "as collected"),
     "mappo-paper": AlgoEntry(MAPPO, MAPPOConfig, PAPER_INPUTS,
                              train_overrides={**PAPER_TRAIN, "num_envs": 16},
                              about="MAPPO with world-frame inputs (its published settings otherwise)"),

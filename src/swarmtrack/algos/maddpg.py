@@ -4,12 +4,15 @@ deterministic actors trained through a straight-through Gumbel-softmax, with sof
 - critic target: ``y_i = r + gamma Q_i'(s', a')``, a' the target actors' (hard Gumbel-softmax) actions;
 - critic loss: ``mean (Q_i(s, a) - y_i)^2`` over agents and steps;
 - actor loss: ``-mean Q_i(s, a_1 .. a_i^ST .. a_n) + reg * mean(logits^2)``, agent i's action a
-  straight-through Gumbel-softmax sample of its current actor and the others' actions as stored;
+  straight-through Gumbel-softmax sample of its current actor and the others' actions as stored
+  (``others_actions="stored"``, Lowe et al.'s) or drawn from their current actors, held fixed
+  (``"current"``, as EPyMARL's MADDPG and our MASAC do);
 - after every gradient step: ``theta' <- (1 - tau) theta' + tau theta``.
 
 The critic reads the flat state, the joint action and agent i's id (``JointActionCritic``), or, with
 ``state_encoder=sets``, the state as sets seen from UAV i with each UAV's action in its token
-(``SetJointActionCritic``).
+(``SetJointActionCritic``); with ``critic_input=histories`` it reads every UAV's observation history
+instead of the state, through MASAC's set critic (``HistoryJointActionCritic``).
 
 Acting samples from softmax(logits) (the Gumbel-max trick makes that the hard Gumbel-softmax
 sample); evaluation is greedy. Shapes as in fmasac.py.
@@ -25,8 +28,12 @@ from torch import nn
 from torch.nn import functional as F
 
 from ..nn.sets import StateLayout, StateSetEncoder
-from ..settings import Bound, above, at_least, between
+from ..settings import Bound, above, at_least, between, one_of
 from .base import EnvSpec, LearnerConfig, RecurrentLearner, gradient_step
+from .masac import SetCentralCritic
+
+OTHERS_ACTIONS = ("stored", "current")
+CRITIC_INPUTS = ("state", "histories")
 
 
 @dataclass(frozen=True)
@@ -49,9 +56,22 @@ class MADDPGConfig(LearnerConfig):
     """Temperature of the Gumbel-softmax relaxation (EPyMARL)."""
     logits_reg: float = 1e-3
     """Weight of the mean squared logits in the actor loss (Lowe et al.'s implementation, EPyMARL)."""
+    others_actions: str = "stored"
+    """The other agents' actions in critic i during the actor step: "stored", those of the replay buffer
+    (Lowe et al.); "current", straight-through samples of their current actors with the gradient
+    stopped (EPyMARL's MADDPG), so that agent i learns its best reply to what its teammates do now rather
+    than to what they did when the episode was collected."""
+    critic_input: str = "histories"
+    """What critic i reads beside the joint action: "histories" (ours), every UAV's observation history
+    through a recurrent network like the actor's (MASAC's set critic, ``HistoryJointActionCritic``), so
+    that the critic's value, like MASAC's and FMASAC's, depends on what the UAVs have seen; "state", the
+    global state of each step (Lowe et al., EPyMARL, ``maddpg-paper``), read flat or as sets by
+    ``state_encoder``. On 3v3 at 300k steps MADDPG tracks with it and not with the state (docs/learning.md
+    point 7)."""
 
     BOUNDS: ClassVar[dict[str, Bound]] = {"tau": between(0, 1, low_open=True), "gumbel_temperature": above(0),
-                                          "logits_reg": at_least(0)}
+                                          "logits_reg": at_least(0), "others_actions": one_of(OTHERS_ACTIONS),
+                                          "critic_input": one_of(CRITIC_INPUTS)}
 
 
 class JointActionCritic(nn.Module):
@@ -94,6 +114,22 @@ class SetJointActionCritic(nn.Module):
         return self.head(self.encode(state, own, others)).squeeze(-1)
 
 
+class HistoryJointActionCritic(nn.Module):
+    """Q_i(tau, a_1..a_n) from every UAV's observation history (``critic_input=histories``): MASAC's set
+    critic gives Q_i(tau, a_-i, .), one value per own action, and critic i reads it at UAV i's own
+    (one-hot) action, so the straight-through gradient to that action is the vector of those values."""
+
+    def __init__(self, sizes: EnvSpec, cfg: MADDPGConfig):
+        super().__init__()
+        self.per_action = SetCentralCritic(sizes, cfg)
+
+    def forward(self, x: torch.Tensor, own: torch.Tensor, others: torch.Tensor) -> torch.Tensor:
+        """Agent inputs x [B, T, n, in], own and others one-hot [B, T, n, A] -> [B, T, n], as
+        JointActionCritic.forward with x in place of the state."""
+        q = self.per_action.values(self.per_action.history(x), others)  # [B, T, n, A]; a_i of `others` unused
+        return (q * own).sum(-1)
+
+
 def soft_update(target: nn.Module, online: nn.Module, tau: float) -> None:
     with torch.no_grad():
         for t, o in zip(target.parameters(), online.parameters(), strict=True):
@@ -106,23 +142,35 @@ class MADDPG(RecurrentLearner):
     def __init__(self, spec: EnvSpec, cfg: MADDPGConfig, seed: int = 0):
         torch.manual_seed(seed)
         layout = spec.state_layout(cfg)
-        self.init_actor_critic(spec, cfg, lambda sizes: {
-            "critic": JointActionCritic(sizes, cfg.hidden_dim) if layout is None
-            else SetJointActionCritic(layout, spec.n_actions, cfg.hidden_dim)})
+
+        def critic(sizes: EnvSpec) -> nn.Module:
+            if cfg.critic_input == "histories":
+                return HistoryJointActionCritic(sizes, cfg)
+            if layout is None:
+                return JointActionCritic(sizes, cfg.hidden_dim)
+            return SetJointActionCritic(layout, spec.n_actions, cfg.hidden_dim)
+
+        self.init_actor_critic(spec, cfg, lambda sizes: {"critic": critic(sizes)})
+
+    def critic_inputs(self, x: torch.Tensor, batch: dict[str, torch.Tensor], T: int | None = None) -> torch.Tensor:
+        """What the critics read beside the actions, over the first T steps (all by default): the agent
+        inputs x [B, T, n, in] (``critic_input=histories``) or the state [B, T, S]."""
+        full = x if self.cfg.critic_input == "histories" else batch["state"]
+        return full if T is None else full[:, :T]
 
     @torch.no_grad()
     def targets(self, x: torch.Tensor, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """y_i,t = r_t + gamma Q_i'(s_{t+1}, a'_{t+1}), a' hard Gumbel-softmax actions of the target actors."""
         logits, _ = self.target_actor(x)  # [B, T+1, n, A]
         next_actions = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)
-        q_next = self.target_critic(batch["state"], next_actions, next_actions)  # [B, T+1, n]
+        q_next = self.target_critic(self.critic_inputs(x, batch), next_actions, next_actions)  # [B, T+1, n]
         reward = self.agent_rewards(batch)  # the team reward for every agent, or each one's own share
         return reward + self.cfg.gamma * q_next[:, 1:]  # a time-limit end bootstraps
 
-    def critic_step(self, batch: dict[str, torch.Tensor], y: torch.Tensor):
+    def critic_step(self, x: torch.Tensor, batch: dict[str, torch.Tensor], y: torch.Tensor):
         T = y.shape[1]
         onehot = F.one_hot(batch["actions"], self.spec.n_actions).float()
-        q = self.critic(batch["state"][:, :T], onehot, onehot)  # [B, T, n]
+        q = self.critic(self.critic_inputs(x, batch, T), onehot, onehot)  # [B, T, n]
         loss = F.mse_loss(q, y)
         grad = gradient_step(self.critic_opt, loss, self.critic.parameters(), self.cfg.grad_clip)
         return loss.detach(), grad
@@ -131,9 +179,10 @@ class MADDPG(RecurrentLearner):
         T = batch["actions"].shape[1]
         logits, _ = self.actor(x[:, :T])  # [B, T, n, A]
         own = F.gumbel_softmax(logits, tau=self.cfg.gumbel_temperature, hard=True)  # straight-through
-        stored = F.one_hot(batch["actions"], self.spec.n_actions).float()
+        others = (own.detach() if self.cfg.others_actions == "current"
+                  else F.one_hot(batch["actions"], self.spec.n_actions).float())
         self.critic.requires_grad_(False)  # gradients flow through the critic to the actions only
-        q = self.critic(batch["state"][:, :T], own, stored)  # agent i's own action in critic i, the rest stored
+        q = self.critic(self.critic_inputs(x, batch, T), own, others)  # critic i: own action i, the rest fixed
         self.critic.requires_grad_(True)
         loss = -q.mean() + self.cfg.logits_reg * (logits**2).mean()
         grad = gradient_step(self.actor_opt, loss, self.actor.parameters(), self.cfg.grad_clip)
@@ -141,7 +190,7 @@ class MADDPG(RecurrentLearner):
 
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         x = self.inputs(batch)
-        critic_loss, critic_grad = self.critic_step(batch, self.targets(x, batch))
+        critic_loss, critic_grad = self.critic_step(x, batch, self.targets(x, batch))
         actor_loss, actor_grad = self.actor_step(x, batch)
         soft_update(self.target_actor, self.actor, self.cfg.tau)
         soft_update(self.target_critic, self.critic, self.cfg.tau)

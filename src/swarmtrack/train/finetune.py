@@ -6,7 +6,8 @@ same names and shapes as the source's is copied, its target copy included; the o
 from the run's seed. An entity-set learner (``encoder="sets"``) trained on one swarm size therefore
 keeps its actor and its per-agent critics on any other size, while a centralised network read flat
 (FMASAC's mixer, MAPPO's value, MASAC's and MADDPG's critics) starts fresh when n or m changes; with
-``state_encoder="sets"`` those are kept too. The temperature of a soft learner is copied too, so a
+``state_encoder="sets"`` (MASAC's default), or MADDPG's ``critic_input="histories"`` (its default),
+those are kept too. The temperature of a soft learner is copied too, so a
 fine-tuned policy keeps the entropy it was trained to; optimiser moments, counters and the replay buffer start empty.
 
 config.yaml records where the weights came from (``init_from``: the source run, its checkpoint, the

@@ -55,7 +55,7 @@ TRAIN_WINDOW = 80  # episodes in the training success window (the paper's)
 # Settings added to the learner configs after runs were saved without them: a config.yaml that lacks
 # one was trained with this value (the behaviour before the setting existed), whatever today's default.
 LEGACY_ALGO_SETTINGS = {"obs_frame": "world", "reward_scale": 1.0, "target_memory": False, "credit": "team",
-                        "encoder": "slots", "state_encoder": "flat"}
+                        "encoder": "slots", "state_encoder": "flat", "critic_input": "state"}
 LEGACY_TRAIN_SETTINGS = {"relabel_ser": False}
 OFF_POLICY_SETTINGS = frozenset({"batch_size", "buffer_size", "updates_per_episode", "relabel_ser"})  # replay only
 BOOKKEEPING_SETTINGS = frozenset({"total_steps", "eval_interval", "eval_episodes", "checkpoint_interval",

@@ -52,6 +52,13 @@ MAPPO_INDIVIDUAL = {**MAPPO_BODY64, "credit": "individual"}  # + target memory =
 
 # name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above
 # ("+ no SER" replaces the SER reward altogether, as the paper's fmasac-no-ser ablation does).
+def maddpg_settings(**extra) -> dict:
+    """FMASAC's treatment of the inputs for MADDPG (no entropy target, its own actor learning rate), plus
+    ``extra``."""
+    return {**{k: v for k, v in INDIVIDUAL.items() if k not in ("target_entropy_fraction", "actor_lr")},
+            "target_memory": True, "encoder": "sets", **extra}
+
+
 VARIANTS: dict[str, tuple[str, int, dict]] = {
     "fmasac paper": ("fmasac", 300_000, PAPER),
     "+ body frame": ("fmasac", 300_000, BODY),
@@ -85,27 +92,21 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     # the other two baselines at today's defaults (FMASAC's treatment): the table's last rows
     "masac defaults": ("masac", 1_005_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
                                             "state_encoder": "flat"}),  # the defaults before the sets critic
-    "maddpg defaults": ("maddpg", 1_005_000, {k: v for k, v in {**INDIVIDUAL, "target_memory": True,
-                                                              "encoder": "sets", "critic_input": "state"}.items()
-                                              if k not in ("target_entropy_fraction", "actor_lr")}),
     # (the defaults before the history critic)
+    "maddpg defaults": ("maddpg", 1_005_000, maddpg_settings(critic_input="state")),
     # one change to each: the critic (MAPPO: the value) reads every UAV's view as sets (no id to find its
     # own part by)
     "mappo defaults + value as sets": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "target_memory": True,
                                                             "encoder": "sets", "state_encoder": "sets"}),
     "masac defaults + critic as sets": ("masac", 300_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
                                                            "state_encoder": "sets"}),
-    "maddpg defaults + critic as sets": ("maddpg", 300_000, {k: v for k, v in {
-        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets",
-        "critic_input": "state"}.items() if k not in ("target_entropy_fraction", "actor_lr")}),
+    "maddpg defaults + critic as sets": ("maddpg", 300_000, maddpg_settings(state_encoder="sets",
+                                                                             critic_input="state")),
     # MADDPG's actor step against the others' current actions (EPyMARL's, and MASAC's) instead of the stored
-    "maddpg defaults + others' current actions": ("maddpg", 300_000, {k: v for k, v in {
-        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "others_actions": "current",
-        "critic_input": "state"}.items() if k not in ("target_entropy_fraction", "actor_lr")}),
+    "maddpg defaults + others' current actions": ("maddpg", 300_000, maddpg_settings(others_actions="current",
+                                                                                       critic_input="state")),
     # MADDPG's critic over every UAV's observation history (MASAC's set critic) instead of the state
-    "maddpg defaults + critic on histories": ("maddpg", 300_000, {k: v for k, v in {
-        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "critic_input": "histories"}.items()
-        if k not in ("target_entropy_fraction", "actor_lr")}),
+    "maddpg defaults + critic on histories": ("maddpg", 300_000, maddpg_settings(critic_input="histories")),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
 TRAIN_ORDER = (("maddpg defaults + critic on histories", (0, 1, 2)),

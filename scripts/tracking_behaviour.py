@@ -6,21 +6,23 @@
     python scripts/tracking_behaviour.py sharing   # results/tracker_sharing.md: what the reward pays for sharing
     python scripts/tracking_behaviour.py terms     # results/return_terms.md: where each policy's return comes from
 
-Every number comes from the same held-out episodes (evaluation seed 12345, 100 episodes) as the
-learning ablation, with learned policies acting on their most likely action. Per UAV-step, "tracking"
-means some target within the 200 m sensing range and "near a teammate" another UAV within the 400 m
-safe distance. The 3v3 rows read the final checkpoints of the learning ablation's runs
-(``scripts/learning_ablation.py``), the 1v1 rows those of this script's ladder runs. Nothing is typed
-by hand. ``sizes`` does the same on 5v5 and 10v10 for the policies of ``scripts/transfer.py sizes``
-(the 3v3 policy zero-shot, fine-tuned and size-specific runs, each at its latest checkpoint), all on the
-standard preset, whatever environment settings a run trained with; it keeps every measurement in
-``results/tracking_behaviour_sizes.json`` with the SHA-256 of its checkpoint, so the table outlives the
-run folders. ``sharing`` measures one switch of one hand rule on the three sizes: the tracker with and
-without ``shadow`` (a UAV with no target of its own follows the one it saw last, a teammate's
-included), so that the reward's price for two UAVs on one target is seen with nothing learned. ``terms``
-splits each policy's return into the reward's terms (tracking, the pair penalty, and how much of that is
-paid while the UAV tracks, the boundary), for the references, that tracker switch, the exported 3v3
-policy and the size-specific runs on disk, kept in ``results/return_terms.json`` as ``sizes`` keeps its own.
+Every number comes from the same held-out episodes (evaluation seed 12345, 100 episodes) as the learning
+ablation, with learned policies acting on their most likely action. Per UAV-step, "tracking" means some
+target within the 200 m sensing range and "near a teammate" another UAV within the 400 m safe distance.
+The 3v3 rows read the final checkpoints of the learning ablation's runs
+(``scripts/learning_ablation.py``), the 1v1 rows those of this script's ladder runs; ``table`` keeps
+every measurement in ``results/tracking_behaviour.json`` with the SHA-256 of its checkpoint, so that it
+can be re-made once those folders are gone. Nothing is typed by hand. ``sizes`` does the same on 5v5 and
+10v10 for the policies of ``scripts/transfer.py sizes`` (the 3v3 policy zero-shot, fine-tuned and size-
+specific runs, each at its latest checkpoint), all on the standard preset, whatever environment settings
+a run trained with; it keeps every measurement in ``results/tracking_behaviour_sizes.json`` with the
+SHA-256 of its checkpoint, so the table outlives the run folders. ``sharing`` measures one switch of one
+hand rule on the three sizes: the tracker with and without ``shadow`` (a UAV with no target of its own
+follows the one it saw last, a teammate's included), so that the reward's price for two UAVs on one
+target is seen with nothing learned. ``terms`` splits each policy's return into the reward's terms
+(tracking, the pair penalty, and how much of that is paid while the UAV tracks, the boundary), for the
+references, that tracker switch, the exported 3v3 policy and the size-specific runs on disk, kept in
+``results/return_terms.json`` as ``sizes`` keeps its own.
 """
 
 from __future__ import annotations
@@ -78,20 +80,6 @@ def final_checkpoints(folders: list[Path], steps: int) -> list[tuple[Path, Path]
     return [(f, c) for f, c in found if c is not None]
 
 
-def learned_row(label: str, runs: list[tuple[Path, Path]]) -> tuple[str, str, dict[str, float]] | None:
-    """Mean over seeds of each statistic, for the runs' final checkpoints, on their own environment."""
-    from swarmtrack.train import RunSpec, load_trained_policy
-
-    stats = []
-    for folder, ckpt in runs:
-        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
-        stats.append(measure(policy, spec.env_config))
-    if not stats:
-        return None
-    seeds = " ".join(str(RunSpec.load(f).seed) for f, _ in runs)
-    return label, seeds, {k: float(np.mean([s[k] for s in stats])) for k in stats[0]}
-
-
 COLUMNS = (("success", "success", 3), ("targets", "targets tracked", 2), ("return", "return", 0),
            ("first_30", "sighted a target in the first 30 steps", 2),
            ("held", "share of steps tracking after first sight", 2),
@@ -109,28 +97,73 @@ def markdown(title: str, rows: list[tuple[str, str, dict[str, float]]], columns=
     return lines + [""]
 
 
-def table() -> None:
-    from swarmtrack.env import make_config
-    from swarmtrack.io import atomic_write_bytes
-    from swarmtrack.policies import make_policy
+TABLE_RECORD = ROOT.parent / "results" / "tracking_behaviour.json"
+TABLE = TABLE_RECORD.with_suffix(".md")
+ONE_V_ONE_TITLE = "1v1 (3v3's map, one UAV, one target)"
 
+
+def table() -> None:
+    """Measure what the record lacks (or holds for another checkpoint) of the ablation's and the ladder's runs on
+    disk, then write the 3v3 and 1v1 table from the record."""
+    import transfer
+
+    from swarmtrack.env import make_config
+    from swarmtrack.train import RunSpec, load_trained_policy
+    from swarmtrack.train.checkpoint import checkpoint_digest
+
+    def stats(make):
+        return lambda: {"stats": measure(*make())}
+
+    def trained(folder: Path, ckpt: Path):  # on the run's own environment, as its learning_ablation row
+        spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
+        return policy, spec.env_config
+
+    record = transfer.EvaluationRecord(
+        TABLE_RECORD, carried=lambda: carried_entries(TABLE.read_text()) if TABLE.exists() else {})
+    runs = {"3v3": [(name, folder, ckpt) for name in (*ABLATION_ROWS, *ablation.BASELINE_ROWS)
+                    for folder, ckpt in final_checkpoints([ablation.run_dir(name, s) for s in ablation.SEEDS],
+                                                          ablation.VARIANTS[name][1])],
+            ONE_V_ONE_TITLE: [(name, folder, ckpt) for name in LADDER_RUNS
+                              for folder, ckpt in final_checkpoints([LADDER / f"{name}_seed0"], LADDER_RUNS[name][1])]}
+    found = {title: [(label, folder, ckpt, RunSpec.load(folder).seed) for label, folder, ckpt in rows]
+             for title, rows in runs.items()}
+    carried = give_way_on_disk(record, [(label, title, seed) for title, rows in found.items()
+                                        for label, _, _, seed in rows])
+    for title, cfg in (("3v3", make_config("3v3")), (ONE_V_ONE_TITLE, make_config("3v3", **ONE_V_ONE))):
+        for name in REFERENCES:
+            record.keep(transfer.record_key(name, title), {"label": name, "scenario": title, "seeds": []},
+                        stats(lambda name=name, cfg=cfg: (transfer.reference_policy(name)(cfg), cfg)))
+        for label, folder, ckpt, seed in found[title]:
+            if (label, title, seed) not in carried:
+                record.keep(transfer.record_key(folder, title),
+                            {"label": label, "scenario": title, "seeds": [seed], "sha256": checkpoint_digest(ckpt)},
+                            stats(lambda folder=folder, ckpt=ckpt: trained(folder, ckpt)))
+    record.save()  # the carried rows given way
+    from swarmtrack.io import atomic_write_bytes
+
+    labels = [*REFERENCES, *ABLATION_ROWS, *ablation.BASELINE_ROWS, *LADDER_RUNS]
     lines = ["# Finding, holding and sharing targets", "",
-             "Made by `python scripts/tracking_behaviour.py table`. Held-out episodes (seed 12345, 100 "
-             "episodes); learned rows are the mean over their seeds' final checkpoints. `targets tracked` is "
-             "the number of distinct targets some UAV kept in range for more than 70 steps; `success` counts "
-             "UAVs, so two UAVs on one target both succeed.", ""]
-    for title, cfg, learned in (
-            ("3v3", make_config("3v3"),
-             [(name, final_checkpoints([ablation.run_dir(name, s) for s in ablation.SEEDS], ablation.VARIANTS[name][1]))
-              for name in ABLATION_ROWS]),
-            ("1v1 (3v3's map, one UAV, one target)", make_config("3v3", **ONE_V_ONE),
-             [(name, final_checkpoints([LADDER / f"{name}_seed0"], LADDER_RUNS[name][1])) for name in LADDER_RUNS])):
-        rows = [(name, "", measure(make_policy(name, cfg, seed=0), cfg)) for name in REFERENCES]
-        rows += [r for r in (learned_row(label, runs) for label, runs in learned) if r is not None]
-        lines += markdown(title, rows)
-    out = ROOT.parent / "results" / "tracking_behaviour.md"
-    atomic_write_bytes(out, "\n".join(lines).encode())
+             "Made by `python scripts/tracking_behaviour.py table` from `results/tracking_behaviour.json`, its "
+             "record of every measurement (with the SHA-256 of the checkpoint). Held-out episodes (seed 12345, 100 "
+             "episodes); learned rows are the mean over their seeds' final checkpoints (those of "
+             "`learning_ablation.md`), each on its run's own environment. Rows measured before the record began, "
+             "whose run folders were gone by then, are carried at the precision this table printed them. "
+             "`targets tracked` is the number of distinct targets some UAV kept in range for more than 70 steps; "
+             "`success` counts UAVs, so two UAVs on one target both succeed.", ""]
+    for title in runs:
+        lines += markdown(title, record_rows(record.entries, labels, title, COLUMNS))
+    atomic_write_bytes(TABLE, "\n".join(lines).encode())
     print("\n".join(lines))
+
+
+def give_way_on_disk(record, on_disk: list[tuple[str, str, int]]) -> set[tuple[str, str, int]]:
+    """Drop each carried row of the record whose seeds are all on disk now, (label, scenario, seed) each, to be
+    measured again from its runs; return the (label, scenario, seed) that the remaining carried rows stand for."""
+    present = set(on_disk)
+    for key, entry in list(record.entries.items()):
+        if entry.get("carried") and {(entry["label"], entry["scenario"], s) for s in entry["seeds"]} <= present:
+            del record.entries[key]
+    return {(e["label"], e["scenario"], s) for e in record.entries.values() if e.get("carried") for s in e["seeds"]}
 
 
 SIZES_RECORD = ROOT.parent / "results" / "tracking_behaviour_sizes.json"
@@ -168,11 +201,7 @@ def sizes() -> None:
     record = transfer.EvaluationRecord(
         SIZES_RECORD, carried=lambda: carried_entries(SIZES_TABLE.read_text()) if SIZES_TABLE.exists() else {})
     found = [(label, folder, size, RunSpec.load(folder).seed) for label, folder, size in transfer.size_policies()]
-    for key, entry in list(record.entries.items()):  # a carried row gives way once every one of its seeds is on disk
-        on_disk = {seed for label, _, size, seed in found if (label, size) == (entry["label"], entry["scenario"])}
-        if entry.get("carried") and set(entry["seeds"]) <= on_disk:
-            del record.entries[key]
-    carried = {(e["label"], e["scenario"], s) for e in record.entries.values() if e.get("carried") for s in e["seeds"]}
+    carried = give_way_on_disk(record, [(label, size, seed) for label, _, size, seed in found])
     for size in ("5v5", "10v10"):
         cfg = make_config(size)
         for name in REFERENCES:

@@ -22,7 +22,8 @@ zero-shot policies.
 zero-shot), its fine-tuned twins (``runs/finetune/fmasac_3v3_defaults_to_<size>_seed<k>``), the size-specific
 runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b10_seed<k>``, the same with 10
 episodes per minibatch; ``mappo_<size>_seed<k>``, ``masac_<size>_seed<k>``, ``maddpg_<size>_seed<k>``
-and their ``_b10`` twins; ``mappo_<size>_nocollision_seed<k>``, trained with ``safe_distance=1``;
+and their ``_b10`` twins; ``maddpg_<size>[_b10]_state_seed<k>``, trained with ``critic_input=state``;
+``mappo_<size>_nocollision_seed<k>``, trained with ``safe_distance=1``;
 ``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its latest checkpoint,
 however far it got; every one evaluated on the standard size),
 the 5v5 policy trained without the penalty (seed 2) unchanged on 3v3 and 10v10 and fine-tuned from it on 10v10
@@ -136,12 +137,6 @@ class EvaluationRecord:
         from swarmtrack.io import read_json
 
         self.entries: dict[str, dict] = (read_json(path) if path.exists() else dict(carried()) if carried else {})
-        renamed = [entry for key, entry in self.entries.items()  # keys are "<run folder> on <size>"
-                   if key.rsplit(" on ", 1)[0] in RECORDED_BEFORE_RENAME and entry["label"] in RENAMED_LABELS]
-        for entry in renamed:
-            entry["label"] = RENAMED_LABELS[entry["label"]]
-        if renamed and path.exists():
-            self.save()  # the committed record names the rows as the tables made from it do
 
     def keep(self, key: str, entry: dict, compute) -> dict:
         """The record's entry for key; if it lacks one for this checkpoint, ``entry`` with the scores that
@@ -324,12 +319,10 @@ MASAC_SIZE_SPECIFIC = "MASAC trained on the size (defaults)"
 MASAC_SIZE_SPECIFIC_B10 = "MASAC trained on the size (defaults, batch_size=10)"
 MADDPG_SIZE_SPECIFIC = "MADDPG trained on the size (defaults)"
 MADDPG_SIZE_SPECIFIC_B10 = "MADDPG trained on the size (defaults, batch_size=10)"
-# MADDPG's defaults before its critic read the UAVs' histories (critic_input=state)
+# MADDPG's defaults before its critic read the UAVs' histories (--set critic_input=state). Its seed-0 runs were
+# trained as maddpg_<size>[_b10]_seed0, then the defaults; the records hold them under the _state_ names.
 MADDPG_STATE_CRITIC = "MADDPG trained on the size (critic on the state)"
 MADDPG_STATE_CRITIC_B10 = "MADDPG trained on the size (critic on the state, batch_size=10)"
-# rows renamed after they were recorded (the defaults they name changed): the record's label -> today's
-RENAMED_LABELS = {MADDPG_SIZE_SPECIFIC: MADDPG_STATE_CRITIC, MADDPG_SIZE_SPECIFIC_B10: MADDPG_STATE_CRITIC_B10}
-RECORDED_BEFORE_RENAME = frozenset({"runs/sizes/maddpg_5v5_seed0", "runs/sizes/maddpg_10v10_b10_seed0"})
 # label -> the run folders' name pattern under runs/sizes/ (SIZE: the size)
 SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE_b10_seed*",
              FMASAC_NO_COLLISION: "fmasac_SIZE_nocollision_seed*",

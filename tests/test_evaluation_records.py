@@ -174,3 +174,44 @@ def test_fine_tuned_runs_that_share_a_seed_are_told_apart_by_the_seed_they_start
     rows = behaviour.record_rows(record, ["tuned", "own"], "10v10", (("success", "success", 3),))
     assert [(label, seeds) for label, seeds, _ in rows] == [("tuned", "0 (from seed 1), 0 (from seed 3)"),
                                                              ("own", "0 2")]
+
+
+@pytest.fixture()
+def behaviour_table(tmp_path, monkeypatch):
+    """tracking_behaviour's `table` writing into tmp_path, with no run folder on disk and every measurement
+    counted (and faked)."""
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))
+    behaviour = load_script("tracking_behaviour")
+    measured = []
+
+    def fake_measure(policy, cfg):
+        measured.append(cfg.n_uavs)
+        return {k: 0.5 for k, _, _ in behaviour.COLUMNS}
+
+    monkeypatch.setattr(behaviour, "measure", fake_measure)
+    monkeypatch.setattr(behaviour, "TABLE_RECORD", tmp_path / "tracking_behaviour.json")
+    monkeypatch.setattr(behaviour, "TABLE", tmp_path / "tracking_behaviour.md")
+    monkeypatch.setattr(behaviour.ablation, "RUNS", tmp_path / "runs" / "ablation")
+    monkeypatch.setattr(behaviour, "LADDER", tmp_path / "runs" / "ladder")
+    return behaviour, tmp_path, measured
+
+
+def test_the_behaviour_table_is_what_its_record_makes_with_no_run_folder_on_disk(behaviour_table):
+    behaviour, out, measured = behaviour_table
+    (out / "tracking_behaviour.json").write_text((RESULTS / "tracking_behaviour.json").read_text())
+    behaviour.table()
+    assert (out / "tracking_behaviour.md").read_text() == (RESULTS / "tracking_behaviour.md").read_text()
+    assert measured == []  # the references were measured once, when the record began
+
+
+def test_the_behaviour_table_made_before_its_record_keeps_every_learned_row(behaviour_table):
+    """The run folders are gone: the learned rows are carried cell for cell, and only the references, on
+    both scenarios, are measured again."""
+    behaviour, out, measured = behaviour_table
+    (out / "tracking_behaviour.md").write_text((RESULTS / "tracking_behaviour.md").read_text())
+    behaviour.table()
+    committed = {r[0]: r for t in tables(RESULTS / "tracking_behaviour.md") for r in t[1:]}
+    made = {r[0]: r for t in tables(out / "tracking_behaviour.md") for r in t[1:]}
+    learned = [label for label, row in committed.items() if row[1]]
+    assert len(learned) >= 7 and all(made[label] == committed[label] for label in learned)
+    assert sorted(measured) == [1] * len(behaviour.REFERENCES) + [3] * len(behaviour.REFERENCES)

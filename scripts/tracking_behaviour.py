@@ -108,6 +108,7 @@ def table() -> None:
     import transfer
 
     from swarmtrack.env import make_config
+    from swarmtrack.io import atomic_write_bytes
     from swarmtrack.train import RunSpec, load_trained_policy
     from swarmtrack.train.checkpoint import checkpoint_digest
 
@@ -139,8 +140,6 @@ def table() -> None:
                             {"label": label, "scenario": title, "seeds": [seed], "sha256": checkpoint_digest(ckpt)},
                             stats(lambda folder=folder, ckpt=ckpt: trained(folder, ckpt)))
     record.save()  # the carried rows given way
-    from swarmtrack.io import atomic_write_bytes
-
     labels = [*REFERENCES, *ABLATION_ROWS, *ablation.BASELINE_ROWS, *LADDER_RUNS]
     lines = ["# Finding, holding and sharing targets", "",
              "Made by `python scripts/tracking_behaviour.py table` from `results/tracking_behaviour.json`, its "

@@ -64,7 +64,9 @@ SCENARIOS = {
 REFERENCES = ("greedy", "tracker", "oracle")
 # the rows of learning_ablation.py that train set-encoder policies on 3v3 -> their label here
 SET_ROWS = {"individual-credit-target-memory-sets": "FMASAC (sets, memory), trained on 3v3",
-            "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3"}
+            "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3",
+            # MADDPG's default (its critic on the UAVs' histories) was measured on 3v3 at 300k steps only
+            "maddpg-defaults--critic-on-histories": "MADDPG (sets, memory), trained on 3v3 for 300k steps"}
 
 
 def finished(folder: Path) -> bool:
@@ -255,7 +257,7 @@ def zero_shot() -> int:
 
 def transfer_rows(entries: dict[str, dict]) -> tuple[dict[str, dict[str, list[dict]]], dict[str, list[int]]]:
     """(label -> scenario -> its seeds' entries, in seed order; label -> each seed's steps) from the record,
-    the columns in the table's order: FMASAC, its fine-tuned twins, MAPPO, then the references."""
+    the columns in the table's order: FMASAC, its fine-tuned twins, MAPPO, MADDPG, then the references."""
     labels = [*list(SET_ROWS.values())[:1], FINETUNED, *list(SET_ROWS.values())[1:], *REFERENCES]
     rows = {label: {scen: sorted((e for e in entries.values() if e["label"] == label and e["scenario"] == scen),
                                  key=lambda e: e.get("seed", 0)) for scen in SCENARIOS} for label in labels}

@@ -76,8 +76,7 @@ def test_a_table_made_before_its_record_is_carried_cell_for_cell(scripts, monkey
     assert learned and all("carried" in e for e in learned)
     assert {e["seed"] for e in learned if e["label"] == next(iter(transfer.SET_ROWS.values()))} == {0, 1, 2, 3, 4}
 
-    fmasac, mappo = transfer.SET_ROWS.values()
-    for label in (fmasac, transfer.FINETUNED, mappo):
+    for label in (*transfer.SET_ROWS.values(), transfer.FINETUNED):
         assert columns(results / "transfer.md", label) == columns(RESULTS / "transfer.md", label)
     for label in robustness.LEARNED:
         assert rows(results / "robustness.md", label) == rows(RESULTS / "robustness.md", label)

@@ -519,7 +519,7 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
              f"protocol is {TABLE5_SEEDS} seeds of 1,005,000 steps; the interval is the percentile bootstrap over "
              "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
              "a full 10v10 run here, beside another run, is about 30 minutes for MAPPO and 52 to 58 for FMASAC at "
-             "batch_size=10, and MASAC's and MADDPG's more (86 and 113 minutes, beside one or two others; "
+             "batch_size=10, and MASAC's and MADDPG's more (86 to 93 and 113 minutes, beside one or two others; "
              "`docs/speed.md`); runs are ranked FMASAC and MAPPO first, then the rest. `results/REPORT.md` has "
              "the same table for the paper's "
              "settings. Our targets tracked are distinct targets, each counted once however many UAVs hold it; the "
@@ -640,10 +640,11 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
         ax.set_title(textwrap.fill(title, 70), fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))  # beside the axes, hiding no line
-    # a fixed frame, not tight_layout: the legends' width would squeeze the axes to nothing
+    # a fixed frame, not tight_layout: the legends' width would squeeze the axes to nothing; the saved picture is
+    # then cropped to what is drawn, so a narrow legend leaves no blank margin
     fig.subplots_adjust(left=0.07, right=0.45, top=1 - 0.5 / fig.get_figheight(),
                         bottom=0.55 / fig.get_figheight(), hspace=0.4)
-    fig.savefig(dest)
+    fig.savefig(dest, bbox_inches="tight", pad_inches=0.15)
     print(f"wrote {dest}")
 
 

@@ -14,7 +14,7 @@ The 3v3 rows read the final checkpoints of the learning ablation's runs
 every measurement in ``results/tracking_behaviour.json`` with the SHA-256 of its checkpoint, so that it
 can be re-made once those folders are gone. Nothing is typed by hand. ``sizes`` does the same on 5v5 and
 10v10 for the policies of ``scripts/transfer.py sizes`` (the 3v3 policy zero-shot, fine-tuned and size-
-specific runs, each at its latest checkpoint), all on the standard preset, whatever environment settings
+specific runs, each at its final checkpoint), all on the standard preset, whatever environment settings
 a run trained with; it keeps every measurement in ``results/tracking_behaviour_sizes.json`` with the
 SHA-256 of its checkpoint, so the table outlives the run folders. ``sharing`` measures one switch of one
 hand rule on the three sizes: the tracker with and without ``shadow`` (a UAV with no target of its own
@@ -225,7 +225,7 @@ def write_sizes(record: dict[str, dict], labels: list[str]) -> None:
              "Made by `python scripts/tracking_behaviour.py sizes` from `results/tracking_behaviour_sizes.json`, "
              "its record of every measurement (with the SHA-256 of the checkpoint), with the columns of "
              "`tracking_behaviour.md`, on the standard presets' held-out episodes (seed 12345, 100 episodes). "
-             "Learned rows are the mean over their seeds' latest checkpoints (the policies and steps of "
+             "Learned rows are the mean over their seeds' final checkpoints (the policies and steps of "
              "`transfer_sizes.md`). Rows measured before the record began, whose run folders were gone by then, "
              "are carried at the precision this table printed them.", ""]
     for size in ("5v5", "10v10"):
@@ -236,27 +236,36 @@ def write_sizes(record: dict[str, dict], labels: list[str]) -> None:
 
 
 def sharing_and_success(record: dict[str, dict]) -> list[str]:
-    """Across the seeds trained on the size at the defaults (FMASAC and MAPPO, one record entry a seed):
-    how success goes with the share of tracking steps that have a teammate within 400 m."""
+    """Across the seeds trained on the size at the defaults (one record entry a seed): how success goes with
+    the share of tracking steps that have a teammate within 400 m, and with the share of UAVs that sight a
+    target by step 30; for FMASAC and MAPPO (the learners with five seeds first), then for all four."""
     import transfer
 
-    defaults = (transfer.SIZE_SPECIFIC, transfer.SIZE_SPECIFIC_B10, transfer.MAPPO_SIZE_SPECIFIC)
+    first = {transfer.SIZE_SPECIFIC, transfer.SIZE_SPECIFIC_B10, transfer.MAPPO_SIZE_SPECIFIC}
+    groups = {"FMASAC, MAPPO": first,
+              "all four learners": first | {transfer.MASAC_SIZE_SPECIFIC, transfer.MASAC_SIZE_SPECIFIC_B10,
+                                            transfer.MADDPG_SIZE_SPECIFIC, transfer.MADDPG_SIZE_SPECIFIC_B10}}
     lines = ["## Sharing and success across seeds at the defaults", "",
-             "One point per seed of the rows `FMASAC trained on the size (defaults...)` and `MAPPO trained on the "
-             "size (defaults)` that has an entry of its own (a carried row of several seeds is left out): Pearson's "
-             "correlation of success with `share of tracking steps with a teammate within 400 m`, and the "
-             "least-squares slope (success per 0.1 of that share).", "",
-             "| size | seeds | correlation | slope per 0.1 | share, lowest to highest | success, lowest to highest |",
-             "|---|---|---|---|---|---|"]
+             "One point per seed of the rows `<learner> trained on the size (defaults...)` that has an entry of "
+             "its own (a carried row of several seeds is left out): Pearson's correlation of success with "
+             "`share of tracking steps with a teammate within 400 m` and its least-squares slope (success per "
+             "0.1 of that share), and the correlation of success with `sighted a target in the first 30 "
+             "steps`.", "",
+             "| size | learners | seeds | correlation with sharing | slope per 0.1 | share, lowest to highest | "
+             "success, lowest to highest | correlation with sighting by step 30 |",
+             "|---|---|---|---|---|---|---|---|"]
     for size in ("5v5", "10v10"):
-        points = [(e["stats"]["near_share"], e["stats"]["success"]) for e in record.values()
-                  if e["scenario"] == size and e["label"] in defaults and len(e["seeds"]) == 1]
-        if len(points) < 3:
-            continue
-        share, success = np.array(points).T
-        slope = np.polyfit(share, success, 1)[0]
-        lines.append(f"| {size} | {len(points)} | {np.corrcoef(share, success)[0, 1]:.2f} | {slope / 10:.3f} | "
-                     f"{share.min():.2f} to {share.max():.2f} | {success.min():.3f} to {success.max():.3f} |")
+        for learners, labels in groups.items():
+            points = [(e["stats"]["near_share"], e["stats"]["success"], e["stats"]["first_30"])
+                      for e in record.values()
+                      if e["scenario"] == size and e["label"] in labels and len(e["seeds"]) == 1]
+            if len(points) < 3:
+                continue
+            share, success, sighted = np.array(points).T
+            slope = np.polyfit(share, success, 1)[0]
+            lines.append(f"| {size} | {learners} | {len(points)} | {np.corrcoef(share, success)[0, 1]:.2f} | "
+                         f"{slope / 10:.3f} | {share.min():.2f} to {share.max():.2f} | "
+                         f"{success.min():.3f} to {success.max():.3f} | {np.corrcoef(sighted, success)[0, 1]:.2f} |")
     return [*lines, ""]
 
 
@@ -384,7 +393,7 @@ def write_terms(record: dict[str, dict]) -> None:
     lines = ["# Where the return comes from", "",
              "Made by `python scripts/tracking_behaviour.py terms` from `results/return_terms.json`, its record of "
              "every measurement (with the SHA-256 of the checkpoint), on the standard presets' held-out episodes "
-             "(seed 12345, 100 episodes), learned policies on their most likely action at their latest checkpoint. "
+             "(seed 12345, 100 episodes), learned policies on their most likely action at their final checkpoint. "
              "Each term is summed over the steps and UAVs of an episode and averaged over the episodes; with no SER "
              "bonus in evaluation, tracking + pair penalty + boundary penalty is the return. The pair penalty is "
              "the standard 400 m one, whatever reach a run trained with; `of it, paid while the UAV tracks` is the "

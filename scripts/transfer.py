@@ -24,8 +24,8 @@ runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b1
 episodes per minibatch; ``mappo_<size>_seed<k>``, ``masac_<size>_seed<k>``, ``maddpg_<size>_seed<k>``
 and their ``_b10`` twins; ``maddpg_<size>[_b10]_state_seed<k>``, trained with ``critic_input=state``;
 ``mappo_<size>_nocollision_seed<k>``, trained with ``safe_distance=1``;
-``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its latest checkpoint,
-however far it got; every one evaluated on the standard size),
+``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its final checkpoint, and
+a run still training left out until it finishes; every one evaluated on the standard size),
 the 5v5 policy trained without the penalty (seed 2) unchanged on 3v3 and 10v10 and fine-tuned from it on 10v10
 (``runs/finetune/fmasac_5v5_nocollision_seed2_to_10v10_nocollision_300k_seed<k>``),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
@@ -366,7 +366,10 @@ def size_policies() -> list[tuple[str, Path, str]]:
             found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":
             found.append((SIZE_SPECIFIC_PAPER, PRETRAINED / f"fmasac_{size}", size))
-    return [(label, folder, size) for label, folder, size in found if (folder / "config.yaml").exists()]
+    # a run still training is left out until it finishes, as Table 5 leaves it out: its latest checkpoint is not
+    # its result, and a table made while it trains would carry a passing number (an export is final as it is)
+    return [(label, folder, size) for label, folder, size in found
+            if (folder / "config.yaml").exists() and (folder.is_relative_to(PRETRAINED) or finished(folder))]
 
 
 def sizes() -> int:
@@ -455,8 +458,8 @@ def write_sizes(record: dict[str, dict]) -> None:
              "cell is the mean over seeds, then each seed. The zero-shot policy is the exported 3v3 policy "
              "(`pretrained/fmasac_3v3_defaults`, today's defaults, 1,005,600 steps); the fine-tuned ones start from "
              f"it and train {FINETUNE_STEPS:,} steps on the size without the SER bonus (`swarmtrack train "
-             "--init-from`); the size-specific ones train from scratch on the size, at their latest checkpoint "
-             "(steps below, each run's own: a run short of its budget had not finished it); `batch_size=10` trains on "
+             "--init-from`); the size-specific ones train from scratch on the size, at their final checkpoint "
+             "(steps below; a run still training is left out until it finishes); `batch_size=10` trains on "
              "10 episodes per minibatch instead of 32; \"without the collision penalty\" trains with `safe_distance=1` "
              "(the pair penalty only within 1 m; SER's reference distance moves with it), \"with the pair penalty "
              "within D m\" with `safe_distance=D` or `reward_safe_distance=D` (the same training, the reach in the "

@@ -214,3 +214,30 @@ def test_the_behaviour_table_made_before_its_record_keeps_every_learned_row(beha
     learned = [label for label, row in committed.items() if row[1]]
     assert len(learned) >= 7 and all(made[label] == committed[label] for label in learned)
     assert sorted(measured) == [1] * len(behaviour.REFERENCES) + [3] * len(behaviour.REFERENCES)
+
+
+def test_the_sizes_tables_leave_out_a_run_until_its_training_has_finished(scripts):
+    """A size-specific run still training (its newest checkpoint short of its budget) is in no sizes table;
+    the same folder is, once a checkpoint at its budget is there."""
+    from swarmtrack.layout import CHECKPOINT_PREFIX, CHECKPOINTS_DIR, STATE_FILE
+    from swarmtrack.train.loop import RunSpec
+
+    transfer, *_ = scripts
+    spec = RunSpec.from_settings("maddpg", "10v10", 1, {"batch_size": 10}, total_steps=4_000)
+    folder = transfer.ROOT / "runs" / "sizes" / "maddpg_10v10_b10_seed1"
+    folder.mkdir(parents=True)
+    (folder / "config.yaml").write_text(spec.to_yaml())
+    assert RunSpec.load(folder).train.total_steps == 4_000
+
+    def checkpoint(steps: int) -> None:
+        saved = folder / CHECKPOINTS_DIR / f"{CHECKPOINT_PREFIX}{steps:09d}"
+        saved.mkdir(parents=True)
+        (saved / STATE_FILE).write_bytes(b"weights")
+
+    def listed() -> list[tuple[str, str]]:
+        return [(label, size) for label, path, size in transfer.size_policies() if path == folder]
+
+    checkpoint(3_200)
+    assert listed() == []
+    checkpoint(4_000)
+    assert listed() == [(transfer.MADDPG_SIZE_SPECIFIC_B10, "10v10")]

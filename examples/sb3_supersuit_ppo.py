@@ -20,6 +20,7 @@ import argparse
 import numpy as np
 import supersuit as ss
 from stable_baselines3 import PPO
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import set_random_seed
 
 from swarmtrack.env import parallel_env
@@ -65,6 +66,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     set_random_seed(args.seed)  # python, numpy and torch
     venv = make_vec_env(args.scenario, args.workers, args.seed, episode_limit=args.episode_limit)
     model = PPO("MlpPolicy", venv, n_steps=args.episode_limit, batch_size=args.episode_limit, verbose=0)
+    # SB3's own quiet logger still makes an empty tempdir/SB3-<time> folder on every run; this one writes nothing
+    model.set_logger(Logger(folder=None, output_formats=[]))
     model.learn(total_timesteps=args.steps)
     venv.close()
     # held-out episodes: seeds far from the training workers'

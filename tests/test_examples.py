@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,7 @@ def test_torchrl_collector_collects_whole_episodes(capsys):
     assert "batch 1: (4, 10) steps" in out
 
 
-def test_sb3_supersuit_ppo_trains_and_its_workers_draw_their_own_episodes(capsys):
+def test_sb3_supersuit_ppo_trains_and_its_workers_draw_their_own_episodes(capsys, tmp_path, monkeypatch):
     for library in ("stable_baselines3", "supersuit"):
         pytest.importorskip(library, reason=f"{library} is not installed (pip install -e '.[integrations]')")
     example = load("sb3_supersuit_ppo")
@@ -44,9 +45,11 @@ def test_sb3_supersuit_ppo_trains_and_its_workers_draw_their_own_episodes(capsys
     obs = first_observations(3)
     assert obs.shape[0] == 6 and not np.array_equal(obs[:3], obs[3:])
     assert np.array_equal(obs, first_observations(3)) and not np.array_equal(obs, first_observations(4))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's default logger makes its folder
     result = example.main(["--workers", "2", "--steps", "600", "--episode-limit", "10", "--eval-episodes", "2"])
     assert 0 <= result["tracking_fraction"] <= 1
     assert "PPO (shared) after 600 UAV-steps on 3v3" in capsys.readouterr().out
+    assert not list(tmp_path.glob("SB3-*"))  # no empty log folder left behind per run
 
 
 def benchmarl_example():

@@ -522,7 +522,7 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
              f"protocol is {TABLE5_SEEDS} seeds of 1,005,000 steps; the interval is the percentile bootstrap over "
              "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
              "a full 10v10 run here, beside another run, is about 30 minutes for MAPPO and 52 to 58 for FMASAC at "
-             "batch_size=10, and MASAC's and MADDPG's more (86 to 93 and 103 to 113 minutes, beside one or two "
+             "batch_size=10, and MASAC's and MADDPG's more (86 to 93 and 75 to 113 minutes, beside one or two "
              "others); on 5v5, at 32 episodes per minibatch, MASAC's and MADDPG's take 119 to 134 and 151 minutes "
              "(`docs/speed.md`); runs are ranked FMASAC and MAPPO first, then the rest. `results/REPORT.md` has "
              "the same table for the paper's "

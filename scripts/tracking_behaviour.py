@@ -5,6 +5,7 @@
     python scripts/tracking_behaviour.py sizes     # results/tracking_behaviour_sizes.md (5v5 and 10v10)
     python scripts/tracking_behaviour.py sharing   # results/tracker_sharing.md: what the reward pays for sharing
     python scripts/tracking_behaviour.py terms     # results/return_terms.md: where each policy's return comes from
+    python scripts/tracking_behaviour.py separation  # results/separation.md: how close the UAVs come to each other
 
 Every number comes from the same held-out episodes (evaluation seed 12345, 100 episodes) as the learning
 ablation, with learned policies acting on their most likely action. Per UAV-step, "tracking" means some
@@ -353,34 +354,50 @@ def return_terms(policy, cfg) -> dict[str, float]:
             "return": float(metrics.returns.mean()), **terms.means()}
 
 
-def terms() -> None:
-    """results/return_terms.md: measure what the record lacks (or holds for another checkpoint), then write it."""
+def measure_on_sizes(record, references: dict, score, policies: list[tuple[str, Path, str]]) -> None:
+    """Into the record: ``score(policy, cfg)`` of each reference and each finished learned policy on the standard
+    3v3, 5v5 and 10v10, for what the record lacks (or holds for another checkpoint)."""
     import transfer
 
     from swarmtrack.env import make_config
-    from swarmtrack.policies.tracker import TrackerPolicy
     from swarmtrack.train import RunSpec
     from swarmtrack.train.checkpoint import checkpoint_digest, latest_checkpoint
 
     def stats(policy_of, cfg):
-        return lambda: {"stats": return_terms(policy_of(cfg), cfg)}
+        return lambda: {"stats": score(policy_of(cfg), cfg)}
 
-    record = transfer.EvaluationRecord(TERMS_RECORD)
-    references = {name: (lambda cfg: TrackerPolicy(cfg, seed=0, shadow=False)) if name == SHADOW_OFF
-                  else transfer.reference_policy(name) for name in TERM_REFERENCES}
     for size in ("3v3", "5v5", "10v10"):
         cfg = make_config(size)
         for name, make in references.items():
             record.keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": []},
                         stats(make, cfg))
-        for label, folder, sz in transfer.size_policies():
+        for label, folder, sz in policies:
             # the paper's settings track nothing; a run still training, or stopped short of its budget, waits
             if sz != size or label == transfer.SIZE_SPECIFIC_PAPER or not transfer.finished(folder):
                 continue
-            record.keep(transfer.record_key(folder, size),
-                        {"label": label, "scenario": size, "seeds": [RunSpec.load(folder).seed],
-                         "sha256": checkpoint_digest(latest_checkpoint(folder))},
-                        stats(transfer.trained_policy(folder), cfg))
+            key, digest = transfer.record_key(folder, size), checkpoint_digest(latest_checkpoint(folder))
+            if any(k != key and e.get("sha256") == digest and e["scenario"] == size for k, e in record.entries.items()):
+                continue  # an export of a run folder the record already holds (or held): the same policy
+            record.keep(key, {"label": label, "scenario": size, "seeds": [RunSpec.load(folder).seed],
+                              "sha256": digest}, stats(transfer.trained_policy(folder), cfg))
+
+
+def term_references() -> dict:
+    """The hand rules beside the learned rows of ``terms`` and ``separation``: name -> cfg -> policy."""
+    import transfer
+
+    from swarmtrack.policies.tracker import TrackerPolicy
+
+    return {name: (lambda cfg: TrackerPolicy(cfg, seed=0, shadow=False)) if name == SHADOW_OFF
+            else transfer.reference_policy(name) for name in TERM_REFERENCES}
+
+
+def terms() -> None:
+    """results/return_terms.md: measure what the record lacks (or holds for another checkpoint), then write it."""
+    import transfer
+
+    record = transfer.EvaluationRecord(TERMS_RECORD)
+    measure_on_sizes(record, term_references(), return_terms, transfer.size_policies())
     write_terms(record.entries)
 
 
@@ -405,11 +422,83 @@ def write_terms(record: dict[str, dict]) -> None:
     print("\n".join(lines))
 
 
+SEPARATION_RECORD = ROOT.parent / "results" / "separation.json"
+# a teammate within the safe distance, within 100 m, within 25 m: the pair penalty's reach, its shortest reach
+# trained with (`reward_safe_distance=100`), and a few wingspans of a small fixed-wing UAV
+SEPARATION_COLUMNS = (("success", "success", 3), ("targets", "targets tracked", 2), ("return", "return", 0),
+                      ("within_400", "UAV-steps with a teammate within 400 m", 2),
+                      ("within_100", "within 100 m", 2), ("within_25", "within 25 m", 3),
+                      ("closest", "closest approach in an episode, median (m)", 0),
+                      ("near_miss", "episodes with two UAVs within 10 m", 2))
+
+
+def separation(metrics) -> dict[str, float]:
+    """How close the UAVs of a batch of episodes come to each other, at the steps (``nearest_uav_distance``,
+    [T, B, n]): shares of UAV-steps with a teammate within 400, 100 and 25 m, the median over episodes of the
+    episode's closest approach, and the share of episodes whose closest approach is 10 m or less."""
+    nearest = metrics.nearest_uav_distance
+    closest = nearest.min(axis=(0, 2))  # [B]
+    return {"success": metrics.success_rate, "targets": float(metrics.tracked_targets.mean()),
+            "return": float(metrics.returns.mean()), "within_400": float(np.mean(nearest <= 400.0)),
+            "within_100": float(np.mean(nearest <= 100.0)), "within_25": float(np.mean(nearest <= 25.0)),
+            "closest": float(np.median(closest)), "near_miss": float(np.mean(closest <= 10.0))}
+
+
+def separation_stats(policy, cfg) -> dict[str, float]:
+    from swarmtrack.eval import EVAL_SEED, run_episodes
+
+    return separation(run_episodes(policy, cfg, episodes=100, seed=EVAL_SEED))
+
+
+def separation_policies() -> list[tuple[str, Path, str]]:
+    """The sizes tables' learned policies on disk, and the policies exported from their rows trained without the
+    penalty (``transfer.EXPORTS``; ``measure_on_sizes`` passes over an export whose run folder it has measured)."""
+    import transfer
+
+    exports = [(label, transfer.PRETRAINED / name, size) for label, size, name in transfer.EXPORTS]
+    return [*transfer.size_policies(), *((label, folder, size) for label, folder, size in exports
+                                         if (folder / "config.yaml").exists())]
+
+
+def separation_table() -> None:
+    """results/separation.md: what the pair penalty buys in distance between UAVs."""
+    import transfer
+
+    record = transfer.EvaluationRecord(SEPARATION_RECORD)
+    measure_on_sizes(record, term_references(), separation_stats, separation_policies())
+    write_separation(record.entries)
+
+
+def write_separation(record: dict[str, dict]) -> None:
+    import transfer
+
+    from swarmtrack.io import atomic_write_bytes
+
+    labels = [*TERM_REFERENCES, *transfer.LEARNED_SIZE_LABELS]
+    lines = ["# How close the UAVs come to each other", "",
+             "Made by `python scripts/tracking_behaviour.py separation` from `results/separation.json`, its record "
+             "of every measurement (with the SHA-256 of the checkpoint), on the standard presets' held-out episodes "
+             "(seed 12345, 100 episodes), learned policies on their most likely action at their final checkpoint. "
+             "Distances are between UAV positions at the steps (1 s apart, at 60 m/s), so a pair may pass closer "
+             "between two steps than the table shows. `UAV-steps with a teammate within D` is the share of UAV-steps "
+             "whose nearest teammate is D or nearer; `closest approach in an episode` is the least such distance of "
+             "the episode, over all UAVs and steps. The environment has no collisions of its own: the standard "
+             "reward's pair penalty, charged within 400 m, is its only term for keeping apart. Learned rows are the "
+             "mean over the seeds on disk when the record was made, with the exported policies of the rows trained "
+             "without the penalty (`pretrained/fmasac_<size>_nocollision`, a seed of each row); `transfer_sizes.md` "
+             "has every seed.", ""]
+    for size in ("3v3", "5v5", "10v10"):
+        lines += markdown(size, record_rows(record, labels, size, SEPARATION_COLUMNS), SEPARATION_COLUMNS)
+    atomic_write_bytes(SEPARATION_RECORD.with_suffix(".md"), "\n".join(lines).encode())
+    print("\n".join(lines))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("stage", choices=["train", "table", "sizes", "sharing", "terms"])
-    args = ap.parse_args()
-    {"train": train, "table": table, "sizes": sizes, "sharing": sharing, "terms": terms}[args.stage]()
+    stages = {"train": train, "table": table, "sizes": sizes, "sharing": sharing, "terms": terms,
+              "separation": separation_table}
+    ap.add_argument("stage", choices=list(stages))
+    stages[ap.parse_args().stage]()
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
     python scripts/transfer.py            # evaluates what is missing (cached), writes the table and figure
     python scripts/transfer.py finetune   # first fine-tunes each finished 3v3 FMASAC run on 5v5 and 10v10
     python scripts/transfer.py sizes      # zero-shot, fine-tuned and size-specific policies on 3v3, 5v5, 10v10
-    python scripts/transfer.py export     # the median 10v10 seed without the collision penalty -> pretrained/
+    python scripts/transfer.py export     # the median 5v5 and 10v10 seeds without the collision penalty -> pretrained/
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
@@ -388,12 +388,19 @@ def sizes() -> int:
     return 0
 
 
-# the size-specific row whose median seed goes to pretrained/, under this name: the best 10v10 policy here
-EXPORT = (FMASAC_NO_COLLISION_B10, "10v10", "fmasac_10v10_nocollision")
+# the size-specific rows whose median seed goes to pretrained/, under these names: the best 10v10 and 5v5
+# policies here, both trained without the collision penalty
+EXPORTS = ((FMASAC_NO_COLLISION_B10, "10v10", "fmasac_10v10_nocollision"),
+           (FMASAC_NO_COLLISION, "5v5", "fmasac_5v5_nocollision"))
 
 
 def export() -> int:
-    """The median seed (by held-out success in the record, over the EXPORT row's finished seeds) at its final
+    """``export_row`` for each of EXPORTS; 2 if any could not be exported (the others still are)."""
+    return max(export_row(*row) for row in EXPORTS)
+
+
+def export_row(label: str, size: str, name: str) -> int:
+    """The median seed (by held-out success in the record, over the row's finished seeds) at its final
     checkpoint, as a pretrained folder, checked on new episodes and listed in pretrained/README.md. Its run
     folder must still be on disk, holding the checkpoint the record scored."""
     from swarmtrack.eval import EVAL_SEED
@@ -403,7 +410,6 @@ def export() -> int:
     from swarmtrack.train import RunSpec, load_trained_policy
     from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
 
-    label, size, name = EXPORT
     record = read_json(SIZES_RECORD) if SIZES_RECORD.exists() else {}
     ranked = sorted((r for r in record.values()
                      if r["label"] == label and r["scenario"] == size and r["steps"] >= r["budget"]),
@@ -411,17 +417,25 @@ def export() -> int:
     if not ranked:
         print(f"no finished run of {label!r} on {size} is in the record: run `sizes` first", file=sys.stderr)
         return 2
-    chosen = ranked[(len(ranked) - 1) // 2]  # the lower median for an even count
-    seed, folder, exported = chosen["seed"], ROOT / chosen["run"], latest_checkpoint(PRETRAINED / name)
-    if exported is not None and checkpoint_digest(exported) == chosen["sha256"]:
-        print(f"pretrained/{name} already holds the median seed (seed {seed}, of {len(ranked)} seeds)")
+    median = ranked[(len(ranked) - 1) // 2]["success"]  # the lower median for an even count
+    tied = [r for r in ranked if r["success"] == median]  # each of them is the median seed
+    exported = latest_checkpoint(PRETRAINED / name)
+    if exported is not None and checkpoint_digest(exported) in {r["sha256"] for r in tied}:
+        print(f"pretrained/{name} already holds the median seed (success {median:.3f}, of {len(ranked)} seeds)")
         return 0
-    ckpt = latest_checkpoint(folder) if (folder / "config.yaml").exists() else None
-    if ckpt is None or checkpoint_digest(ckpt) != chosen["sha256"]:
-        print(f"the median seed of {label!r} on {size} (seed {seed}, success {chosen['success']:.3f}, of "
-              f"{len(ranked)} seeds) is no longer on disk as the record scored it ({chosen['run']}): nothing exported",
+
+    def scored_checkpoint(entry: dict) -> Path | None:  # the checkpoint the record scored, if still on disk
+        folder = ROOT / entry["run"]
+        ckpt = latest_checkpoint(folder) if (folder / "config.yaml").exists() else None
+        return ckpt if ckpt is not None and checkpoint_digest(ckpt) == entry["sha256"] else None
+
+    chosen = next((r for r in tied if scored_checkpoint(r) is not None), None)
+    if chosen is None:
+        print(f"the median seed of {label!r} on {size} (seed {' or '.join(str(r['seed']) for r in tied)}, success "
+              f"{median:.3f}, of {len(ranked)} seeds) is no longer on disk as the record scored it: nothing exported",
               file=sys.stderr)
         return 2
+    seed, folder, ckpt = chosen["seed"], ROOT / chosen["run"], scored_checkpoint(chosen)
     spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
     # on the run's own environment, as every pretrained folder: `--scenario 10v10` gives the standard reward's return
     held_out = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,

@@ -160,6 +160,26 @@ def test_return_terms_add_up_and_the_committed_table_is_what_its_record_makes(tm
     assert (tmp_path / "return_terms.md").read_text() == (RESULTS / "return_terms.md").read_text()
 
 
+def test_separation_counts_close_teammates_by_hand_and_the_committed_table_is_what_its_record_makes(
+        tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "scripts"))
+    behaviour = load_script("tracking_behaviour")
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    # [T=2, B=2, n=2]: episode 0 has its pair 5 m apart, then 300 m; episode 1 has it 50 m apart, then 1000 m
+    nearest = np.array([[[5.0, 5.0], [50.0, 50.0]], [[300.0, 300.0], [1000.0, 1000.0]]])
+    metrics = SimpleNamespace(nearest_uav_distance=nearest, success_rate=0.5, tracked_targets=np.array([1.0, 2.0]),
+                              returns=np.array([10.0, 30.0]))
+    got = behaviour.separation(metrics)
+    assert got == {"success": 0.5, "targets": 1.5, "return": 20.0, "within_400": 6 / 8, "within_100": 4 / 8,
+                   "within_25": 2 / 8, "closest": (5.0 + 50.0) / 2, "near_miss": 1 / 2}
+    monkeypatch.setattr(behaviour, "SEPARATION_RECORD", tmp_path / "separation.json")
+    behaviour.write_separation(json.loads((RESULTS / "separation.json").read_text()))
+    assert (tmp_path / "separation.md").read_text() == (RESULTS / "separation.md").read_text()
+
+
 def test_fine_tuned_runs_that_share_a_seed_are_told_apart_by_the_seed_they_started_from(monkeypatch):
     monkeypatch.syspath_prepend(str(ROOT / "scripts"))
     behaviour = load_script("tracking_behaviour")

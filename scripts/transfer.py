@@ -399,6 +399,14 @@ def export() -> int:
     return max(export_row(*row) for row in EXPORTS)
 
 
+def median_seeds(entries: list[dict]) -> list[dict]:
+    """The entries (one a seed) whose success is the seeds' median, the lower one for an even count, in seed
+    order: when seeds tie there, each of them is the median seed."""
+    ranked = sorted(entries, key=lambda r: (r["success"], r["seed"]))
+    median = ranked[(len(ranked) - 1) // 2]["success"]
+    return [r for r in ranked if r["success"] == median]
+
+
 def export_row(label: str, size: str, name: str) -> int:
     """The median seed (by held-out success in the record, over the row's finished seeds) at its final
     checkpoint, as a pretrained folder, checked on new episodes and listed in pretrained/README.md. Its run
@@ -417,8 +425,8 @@ def export_row(label: str, size: str, name: str) -> int:
     if not ranked:
         print(f"no finished run of {label!r} on {size} is in the record: run `sizes` first", file=sys.stderr)
         return 2
-    median = ranked[(len(ranked) - 1) // 2]["success"]  # the lower median for an even count
-    tied = [r for r in ranked if r["success"] == median]  # each of them is the median seed
+    tied = median_seeds(ranked)
+    median = tied[0]["success"]
     exported = latest_checkpoint(PRETRAINED / name)
     if exported is not None and checkpoint_digest(exported) in {r["sha256"] for r in tied}:
         print(f"pretrained/{name} already holds the median seed (success {median:.3f}, of {len(ranked)} seeds)")

@@ -180,6 +180,19 @@ def test_separation_counts_close_teammates_by_hand_and_the_committed_table_is_wh
     assert (tmp_path / "separation.md").read_text() == (RESULTS / "separation.md").read_text()
 
 
+def test_the_median_seed_is_every_seed_tied_at_the_median(scripts):
+    transfer = scripts[0]
+
+    def seeds(successes):
+        entries = [{"seed": seed, "success": s} for seed, s in enumerate(successes)]
+        return [e["seed"] for e in transfer.median_seeds(entries)]
+
+    assert seeds([0.856, 0.898, 0.880, 0.850, 0.880]) == [2, 4]  # 5v5 without the penalty: two seeds at 0.880
+    assert seeds([0.801, 0.802, 0.764, 0.758, 0.781]) == [4]
+    assert seeds([0.3, 0.1, 0.4, 0.2]) == [3]  # the lower median of an even count
+    assert seeds([0.5]) == [0]
+
+
 def test_fine_tuned_runs_that_share_a_seed_are_told_apart_by_the_seed_they_started_from(monkeypatch):
     monkeypatch.syspath_prepend(str(ROOT / "scripts"))
     behaviour = load_script("tracking_behaviour")

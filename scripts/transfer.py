@@ -419,9 +419,8 @@ def export_row(label: str, size: str, name: str) -> int:
     from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
 
     record = read_json(SIZES_RECORD) if SIZES_RECORD.exists() else {}
-    ranked = sorted((r for r in record.values()
-                     if r["label"] == label and r["scenario"] == size and r["steps"] >= r["budget"]),
-                    key=lambda r: (r["success"], r["seed"]))
+    ranked = [r for r in record.values()
+              if r["label"] == label and r["scenario"] == size and r["steps"] >= r["budget"]]
     if not ranked:
         print(f"no finished run of {label!r} on {size} is in the record: run `sizes` first", file=sys.stderr)
         return 2
@@ -437,13 +436,13 @@ def export_row(label: str, size: str, name: str) -> int:
         ckpt = latest_checkpoint(folder) if (folder / "config.yaml").exists() else None
         return ckpt if ckpt is not None and checkpoint_digest(ckpt) == entry["sha256"] else None
 
-    chosen = next((r for r in tied if scored_checkpoint(r) is not None), None)
+    chosen, ckpt = next(((r, c) for r in tied if (c := scored_checkpoint(r)) is not None), (None, None))
     if chosen is None:
         print(f"the median seed of {label!r} on {size} (seed {' or '.join(str(r['seed']) for r in tied)}, success "
               f"{median:.3f}, of {len(ranked)} seeds) is no longer on disk as the record scored it: nothing exported",
               file=sys.stderr)
         return 2
-    seed, folder, ckpt = chosen["seed"], ROOT / chosen["run"], scored_checkpoint(chosen)
+    seed, folder = chosen["seed"], ROOT / chosen["run"]
     spec, policy = load_trained_policy(folder, deterministic=True, checkpoint=ckpt)
     # on the run's own environment, as every pretrained folder: `--scenario 10v10` gives the standard reward's return
     held_out = evaluate(policy, spec.env_config, scenario=spec.scenario, overrides=spec.env_overrides,

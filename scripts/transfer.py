@@ -26,8 +26,8 @@ and their ``_b10`` twins; ``maddpg_<size>[_b10]_state_seed<k>``, trained with ``
 ``mappo_<size>_nocollision_seed<k>``, trained with ``safe_distance=1``;
 ``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its final checkpoint, and
 a run still training left out until it finishes; every one evaluated on the standard size),
-the 5v5 policy trained without the penalty (seed 2) unchanged on 3v3 and 10v10 and fine-tuned from it on 10v10
-(``runs/finetune/fmasac_5v5_nocollision_seed2_to_10v10_nocollision_300k_seed<k>``),
+the 5v5 policies trained without the penalty unchanged on 3v3 and 10v10 and fine-tuned from them on 10v10
+(``runs/finetune/fmasac_5v5_nocollision_seed<j>_to_10v10_nocollision_300k_seed<k>``, from 5v5 seed j),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
 policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
 its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
@@ -139,6 +139,9 @@ class EvaluationRecord:
         from swarmtrack.io import read_json
 
         self.entries: dict[str, dict] = (read_json(path) if path.exists() else dict(carried()) if carried else {})
+        for entry in self.entries.values():  # saved under the new names with the next measurement
+            if entry.get("label") in RENAMED_ROWS:
+                entry["label"] = RENAMED_ROWS[entry["label"]]
 
     def keep(self, key: str, entry: dict, compute) -> dict:
         """The record's entry for key; if it lacks one for this checkpoint, ``entry`` with the scores that
@@ -289,12 +292,18 @@ PRETRAINED = ROOT / "pretrained"
 ZERO_SHOT = "FMASAC trained on 3v3 (seed 3), zero-shot"
 FINE_TUNED = f"FMASAC trained on 3v3 (seed 3), then {FINETUNE_STEPS // 1000}k steps on the size"
 FINE_TUNED_NO_COLLISION = f"{FINE_TUNED} without the collision penalty"
-# the 5v5 policy trained without the collision penalty, as a start for 10v10: unchanged, and fine-tuned for
-# 300k steps (three in ten of a run) with the same flag, 10 episodes per minibatch and no SER
-FROM_5V5 = "runs/sizes/fmasac_5v5_nocollision_seed2"
-ZERO_SHOT_5V5 = "FMASAC trained on 5v5 without the collision penalty (seed 2), zero-shot"
-FINE_TUNED_5V5 = ("FMASAC trained on 5v5 without the collision penalty (seed 2), then 300k steps on the size "
-                  "without it (batch_size=10)")
+# the 5v5 policies trained without the collision penalty (runs/sizes/), as a start for 10v10: unchanged, and
+# fine-tuned for 300k steps (three in ten of a run) with the same flag, 10 episodes per minibatch and no SER.
+# A fine-tune's folder names the 5v5 seed it started from: fine-tune seeds 0-2 from 5v5 seed 2, 3 and 4 from 3 and 4
+FROM_5V5 = "fmasac_5v5_nocollision_seed*"
+ZERO_SHOT_5V5 = "FMASAC trained on 5v5 without the collision penalty, zero-shot"
+FINE_TUNED_5V5 = ("FMASAC trained on 5v5 without the collision penalty, then 300k steps on the size without it "
+                  "(batch_size=10)")
+# rows renamed after their entries were recorded: the name in a record -> the row's name now
+RENAMED_ROWS = {
+    "FMASAC trained on 5v5 without the collision penalty (seed 2), zero-shot": ZERO_SHOT_5V5,
+    "FMASAC trained on 5v5 without the collision penalty (seed 2), then 300k steps on the size without it "
+    "(batch_size=10)": FINE_TUNED_5V5}
 # the same start with the pair penalty within 100 m (each 5v5 seed fine-tuned once, with the penalty's reach in
 # the training reward only: reward_safe_distance=100)
 FROM_5V5_SAFE100 = "fmasac_5v5_safe100_seed*"
@@ -315,6 +324,8 @@ FMASAC_NO_COLLISION_B10_HALF = f"{FMASAC_NO_COLLISION} (batch_size=10, updates_p
 # they keep that far apart
 FMASAC_SAFE200 = "FMASAC trained on the size with the pair penalty within 200 m"
 FMASAC_SAFE100 = "FMASAC trained on the size with the pair penalty within 100 m"
+# within 25 m: a reach for keeping clear of each other only, not for spreading out
+FMASAC_SAFE25 = "FMASAC trained on the size with the pair penalty within 25 m"
 MAPPO_SAFE200 = "MAPPO trained on the size with the pair penalty within 200 m"
 MAPPO_SAFE100 = "MAPPO trained on the size with the pair penalty within 100 m"
 MASAC_SIZE_SPECIFIC = "MASAC trained on the size (defaults)"
@@ -331,6 +342,7 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*",
              FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
              FMASAC_SAFE200: "fmasac_SIZE_safe200_seed*", FMASAC_SAFE100: "fmasac_SIZE_safe100_seed*",
+             FMASAC_SAFE25: "fmasac_SIZE_safe25_seed*",
              MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*",
              MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*",
              MASAC_SIZE_SPECIFIC: "masac_SIZE_seed*", MASAC_SIZE_SPECIFIC_B10: "masac_SIZE_b10_seed*",
@@ -356,10 +368,10 @@ def size_policies() -> list[tuple[str, Path, str]]:
         found += [(FINE_TUNED, p, size) for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_seed*"))]
         found += [(FINE_TUNED_NO_COLLISION, p, size)
                   for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_nocollision_seed*"))]
-        if size != "5v5":
-            found.append((ZERO_SHOT_5V5, ROOT / FROM_5V5, size))
+        if size != "5v5":  # on 5v5 these are the size-specific row itself
+            found += [(ZERO_SHOT_5V5, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(FROM_5V5))]
         found += [(FINE_TUNED_5V5, p, size)
-                  for p in sorted(FINETUNE.glob(f"{Path(FROM_5V5).name}_to_{size}_nocollision_300k_seed*"))]
+                  for p in sorted(FINETUNE.glob(f"{FROM_5V5}_to_{size}_nocollision_300k_seed*"))]
         found += [(FINE_TUNED_5V5_SAFE100, p, size)
                   for p in sorted(FINETUNE.glob(f"{FROM_5V5_SAFE100}_to_{size}_safe100_300k_seed*"))]
         for label, pattern in SIZE_RUNS.items():
@@ -486,9 +498,10 @@ def write_sizes(record: dict[str, dict]) -> None:
              "within D m\" with `safe_distance=D` or `reward_safe_distance=D` (the same training, the reach in the "
              "training reward only), and each is evaluated, like every row, on the standard size, whose "
              "reward keeps the 400 m penalty (`collision_penalty.png` plots success against targets, and against "
-             "return, as the reach shrinks). The 5v5 policy trained without the penalty (seed 2) is also shown "
-             "unchanged on the other sizes, and fine-tuned from it for 300,000 steps of 10v10 (`--init-from`, with "
-             "`batch_size=10 safe_distance=1 use_ser=false`), and likewise from the 5v5 policies trained with the "
+             "return, as the reach shrinks). The 5v5 policies trained without the penalty are also shown "
+             "unchanged on the other sizes, and fine-tuned from them for 300,000 steps of 10v10 (`--init-from`, with "
+             "`batch_size=10 safe_distance=1 use_ser=false`; fine-tune seeds 0-2 from 5v5 seed 2, seeds 3 and 4 "
+             "from 5v5 seeds 3 and 4), and likewise from the 5v5 policies trained with the "
              "penalty within 100 m (with `batch_size=10 reward_safe_distance=100 use_ser=false`: the reach in the "
              "training reward only). "
              "`results/transfer.md` has five 3v3 seeds of the zero-shot policies on more scenarios.", ""]
@@ -524,8 +537,8 @@ def write_sizes(record: dict[str, dict]) -> None:
 
 # Table 5's learners -> the size-specific rows that train them, in the order they are shown (each is one
 # setting of today's defaults, or that with one flag); a learner with none is shown as not run
-TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_SAFE100, FMASAC_NO_COLLISION,
-                              FMASAC_NO_COLLISION_B10),
+TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_SAFE100, FMASAC_SAFE25,
+                              FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10),
                    "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_SAFE200, MAPPO_SAFE100, MAPPO_NO_COLLISION),
                    "masac": (MASAC_SIZE_SPECIFIC, MASAC_SIZE_SPECIFIC_B10),
                    "maddpg": (MADDPG_SIZE_SPECIFIC, MADDPG_SIZE_SPECIFIC_B10, MADDPG_STATE_CRITIC,
@@ -676,7 +689,7 @@ def write_figure(rows: dict[str, dict[str, list[dict]]], dest: Path = RESULTS / 
 # the pair penalty's reach in training (safe_distance, metres; 400 is the environment's) -> each learner's rows
 # trained with it, per size; all are evaluated on the standard size, whose reward keeps the 400 m penalty
 PENALTY_REACH = {"FMASAC": {400: (SIZE_SPECIFIC, SIZE_SPECIFIC_B10), 200: (FMASAC_SAFE200,), 100: (FMASAC_SAFE100,),
-                            1: (FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10)},
+                            25: (FMASAC_SAFE25,), 1: (FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10)},
                  "MAPPO": {400: (MAPPO_SIZE_SPECIFIC,), 200: (MAPPO_SAFE200,), 100: (MAPPO_SAFE100,),
                            1: (MAPPO_NO_COLLISION,)}}
 

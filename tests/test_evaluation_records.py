@@ -193,6 +193,21 @@ def test_the_median_seed_is_every_seed_tied_at_the_median(scripts):
     assert seeds([0.5]) == [0]
 
 
+def test_a_renamed_row_keeps_its_recorded_entries_under_its_new_name(scripts, tmp_path):
+    transfer = scripts[0]
+    old, new = next(iter(transfer.RENAMED_ROWS.items()))
+    path = tmp_path / "record.json"
+    path.write_text(json.dumps({"a on 10v10": {"label": old, "scenario": "10v10", "success": 0.7},
+                                "b on 10v10": {"label": "tracker", "scenario": "10v10", "success": 0.5},
+                                "c on 10v10": {"scenario": "10v10", "success": 0.1}}))
+    entries = transfer.EvaluationRecord(path).entries
+    assert [e.get("label") for e in entries.values()] == [new, "tracker", None]
+    assert entries["a on 10v10"]["success"] == 0.7
+    for record in ("transfer_sizes.json", "tracking_behaviour_sizes.json", "separation.json", "return_terms.json"):
+        labels = {e.get("label") for e in json.loads((RESULTS / record).read_text()).values()}
+        assert not labels & set(transfer.RENAMED_ROWS), record  # the committed records are saved renamed
+
+
 def test_fine_tuned_runs_that_share_a_seed_are_told_apart_by_the_seed_they_started_from(monkeypatch):
     monkeypatch.syspath_prepend(str(ROOT / "scripts"))
     behaviour = load_script("tracking_behaviour")

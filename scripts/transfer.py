@@ -148,6 +148,9 @@ class EvaluationRecord:
         ``compute()`` returns, saved at once (a long measurement loses nothing already measured)."""
         old = self.entries.get(key)
         if old is not None and old.get("sha256") == entry.get("sha256"):
+            if added := {k: v for k, v in entry.items() if k not in old}:  # a field recorded since: no new scores
+                old.update(added)
+                self.save()
             return old
         self.entries[key] = new = {**entry, **compute()}
         self.save()
@@ -172,8 +175,25 @@ def run_entry(folder: Path, label: str) -> dict:
     from swarmtrack.train.checkpoint import checkpoint_digest, checkpoint_steps, latest_checkpoint
 
     ckpt, spec = latest_checkpoint(folder), RunSpec.load(folder)
-    return {"label": label, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed,
-            "steps": checkpoint_steps(ckpt), "budget": spec.train.total_steps, "sha256": checkpoint_digest(ckpt)}
+    steps = checkpoint_steps(ckpt)
+    entry = {"label": label, "run": folder.relative_to(ROOT).as_posix(), "seed": spec.seed, "steps": steps,
+             "budget": spec.train.total_steps, "sha256": checkpoint_digest(ckpt)}
+    if (seconds := training_seconds(folder, steps)) is not None:
+        entry["train_seconds"] = seconds
+    return entry
+
+
+def training_seconds(folder: Path, steps: int) -> float | None:
+    """A run's seconds of training up to its checkpoint at ``steps`` (metrics.csv's wall_time, summed over
+    resumes), or None where its metrics do not reach that checkpoint."""
+    from swarmtrack.eval.figures import read_metrics
+    from swarmtrack.layout import METRICS_FILE
+
+    if not (folder / METRICS_FILE).exists():
+        return None
+    metrics = read_metrics(folder)
+    at = np.flatnonzero(metrics["env_steps"] == steps)
+    return float(metrics["wall_time"][at[-1]]) if len(at) else None
 
 
 def trained_policy(folder: Path):
@@ -554,22 +574,21 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
 
     lines = ["Table 5 on 5v5 and 10v10, each learner trained on the size (finished runs only; the paper's "
              f"protocol is {TABLE5_SEEDS} seeds of 1,005,000 steps; the interval is the percentile bootstrap over "
-             "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute: "
-             "a full 10v10 run here, beside another run, is about 30 minutes for MAPPO and 52 to 58 for FMASAC at "
-             "batch_size=10, and MASAC's and MADDPG's more (86 to 93 and 75 to 113 minutes, beside one or two "
-             "others); on 5v5, at 32 episodes per minibatch, MASAC's and MADDPG's take 119 to 134 and 103 to 151 "
-             "minutes (`docs/speed.md`); runs are ranked FMASAC and MAPPO first, then the rest. `results/REPORT.md` "
-             "has the same table for the paper's "
-             "settings. Our targets tracked are distinct targets, each counted once however many UAVs hold it; the "
-             "paper's equal its success rate times n in every row of its Table 5, a count of successful UAVs, so "
+             "seeds, too narrow with 2 or 3 of them). Rows that are short of seeds, or empty, are so for compute, "
+             "and runs are ranked FMASAC and MAPPO first, then the rest. The training time is each seed's "
+             "wall_time at its final checkpoint (its metrics.csv), on one core of a 2-core machine with one or two "
+             "other runs beside it, where the record has it; `docs/speed.md` gives the times of the runs measured "
+             "before the record kept them. `results/REPORT.md` has the same table for the paper's settings. Our "
+             "targets tracked are distinct targets, each counted once however many UAVs hold it; the paper's equal "
+             "its success rate times n in every row of its Table 5, a count of successful UAVs, so "
              "they say nothing of how many distinct targets its UAVs held. Its FMASAC returns are about half our "
              "oracle's on each size (" + ", ".join(
                  f"{PAPER_TABLE5[size]['fmasac'][0] / record[record_key('oracle', size)]['return']:.2f} on {size}"
                  for size in SIZES) + "), near what a reward of half our scale would give a policy that tracks "
              "nearly every target, so read returns against the other rows here rather than against the paper's.",
              "",
-             "| scenario | learner | setting | seeds | success [95% CI] | paper | targets tracked | paper | return | "
-             "paper | bound |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| scenario | learner | setting | seeds | training, minutes | success [95% CI] | paper | targets "
+             "tracked | paper | return | paper | bound |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for size in SIZES[1:]:
         shown_bound = f"{bounds[size]:.2f}" if size in bounds else "–"
         for learner, labels in TABLE5_LEARNERS.items():
@@ -579,8 +598,8 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
                                    and r["steps"] >= r["budget"]), key=lambda r: r["seed"]) for label in labels}
             done = {label: results for label, results in done.items() if results}
             if not done:
-                lines.append(f"| {size} | {learner} | – | 0 of {TABLE5_SEEDS} | not run | {paper[0]} | | {paper[1]} "
-                             f"| | {paper[2]} | {shown_bound} |")
+                lines.append(f"| {size} | {learner} | – | 0 of {TABLE5_SEEDS} | | not run | {paper[0]} | | "
+                             f"{paper[1]} | | {paper[2]} | {shown_bound} |")
             for label, results in done.items():
                 success = [r["success"] for r in results]
                 low, high = bootstrap_ci(success)
@@ -589,10 +608,20 @@ def table5_at_size(record: dict[str, dict], bounds: dict[str, float]) -> list[st
                 setting = setting[1:-1] if setting.startswith("(") else setting  # "(defaults)" -> "defaults"
                 seeds = " ".join(str(r["seed"]) for r in results)
                 lines.append(f"| {size} | {learner} | {setting} | {len(results)} of {TABLE5_SEEDS} ({seeds}) | "
-                             f"{np.mean(success):.3f}{interval} | {paper[0]} | "
+                             f"{training_minutes(results)} | {np.mean(success):.3f}{interval} | {paper[0]} | "
                              f"{np.mean([r['targets'] for r in results]):.2f} | {paper[1]} | "
                              f"{np.mean([r['return'] for r in results]):.1f} | {paper[2]} | {shown_bound} |")
     return [*lines, ""]
+
+
+def training_minutes(results: list[dict]) -> str:
+    """The range of the seeds' recorded training times in minutes, and how many seeds have one ("" if none)."""
+    minutes = [r["train_seconds"] / 60 for r in results if "train_seconds" in r]
+    if not minutes:
+        return ""
+    shown = f"{min(minutes):.0f}" if round(min(minutes)) == round(max(minutes)) else \
+        f"{min(minutes):.0f}-{max(minutes):.0f}"
+    return shown if len(minutes) == 1 == len(results) else f"{shown} ({len(minutes)} of {len(results)} seeds)"
 
 
 def cell(results: list[dict] | None, key: str, digits: int) -> str:

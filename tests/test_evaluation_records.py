@@ -289,3 +289,30 @@ def test_the_sizes_tables_leave_out_a_run_until_its_training_has_finished(script
     assert listed() == []
     checkpoint(4_000)
     assert listed() == [(transfer.MADDPG_SIZE_SPECIFIC_B10, "10v10")]
+
+
+def test_a_recorded_run_gains_its_training_time_without_being_scored_again(scripts, tmp_path):
+    """The training time is metrics.csv's wall_time at the checkpoint's steps; an entry recorded before the
+    field was kept gets it from the folder, and its scores stay as they were."""
+    from swarmtrack.layout import CHECKPOINT_PREFIX, CHECKPOINTS_DIR, METRICS_FILE, STATE_FILE
+    from swarmtrack.train.loop import RunSpec
+
+    transfer, _, _, scored = scripts
+    folder = transfer.ROOT / "runs" / "sizes" / "mappo_5v5_seed3"
+    saved = folder / CHECKPOINTS_DIR / f"{CHECKPOINT_PREFIX}{4_000:09d}"
+    saved.mkdir(parents=True)
+    (saved / STATE_FILE).write_bytes(b"weights")
+    (folder / "config.yaml").write_text(RunSpec.from_settings("mappo", "5v5", 3, {}, total_steps=4_000).to_yaml())
+    (folder / METRICS_FILE).write_text("env_steps,episodes,wall_time\n2000,20,50.5\n4000,40,5580.0\n")
+    entry = transfer.run_entry(folder, "a row")
+    assert entry["train_seconds"] == 5580.0 and entry["steps"] == 4_000
+    assert transfer.training_seconds(folder, 3_000) is None
+
+    path = tmp_path / "record.json"
+    old = {k: v for k, v in entry.items() if k != "train_seconds"}
+    path.write_text(json.dumps({"k": {**old, "success": 0.9}}))
+    kept = transfer.EvaluationRecord(path).keep("k", entry, lambda: {"success": 0.1})
+    assert kept == {**entry, "success": 0.9} and json.loads(path.read_text())["k"] == kept and scored == []
+    seconds = [{"train_seconds": s} for s in (5580.0, 5640.0)]
+    assert transfer.training_minutes([*seconds, {}]) == "93-94 (2 of 3 seeds)"
+    assert transfer.training_minutes(seconds[:1]) == "93" and transfer.training_minutes([{}]) == ""

@@ -401,35 +401,34 @@ def terms() -> None:
     write_terms(record.entries)
 
 
-def write_three_sizes(out: Path, header: list[str], record: dict[str, dict], columns) -> None:
-    """A page of one table per size (3v3, 5v5, 10v10) from a record of ``measure_on_sizes``: the hand rules'
-    rows, then the learned ones, each the mean over its seeds."""
+def write_three_sizes(stage: str, source: Path, title: str, about: str, record: dict[str, dict], columns) -> None:
+    """``source`` as markdown (.md beside it): a page of one table per size (3v3, 5v5, 10v10) from that record of
+    ``measure_on_sizes``, made by the stage, the hand rules' rows, then the learned ones, each the mean over its
+    seeds. The page opens with the title, then which stage made it from which record, on which episodes, then
+    ``about``."""
     import transfer
 
     from swarmtrack.io import atomic_write_bytes
 
-    labels, lines = [*TERM_REFERENCES, *transfer.LEARNED_SIZE_LABELS], list(header)
+    made_by = (f"Made by `python scripts/tracking_behaviour.py {stage}` from `results/{source.name}`, its record "
+               "of every measurement (with the SHA-256 of the checkpoint), on the standard presets' held-out "
+               "episodes (seed 12345, 100 episodes), learned policies on their most likely action at their final "
+               "checkpoint. ")
+    labels, lines = [*TERM_REFERENCES, *transfer.LEARNED_SIZE_LABELS], [f"# {title}", "", made_by + about, ""]
     for size in ("3v3", "5v5", "10v10"):
         lines += markdown(size, record_rows(record, labels, size, columns), columns)
-    atomic_write_bytes(out, "\n".join(lines).encode())
+    atomic_write_bytes(source.with_suffix(".md"), "\n".join(lines).encode())
     print("\n".join(lines))
 
 
-def made_by(stage: str, record: Path) -> str:
-    """The first sentence of a three-size page: which stage made it, from which record, on which episodes."""
-    return (f"Made by `python scripts/tracking_behaviour.py {stage}` from `results/{record.name}`, its record of "
-            "every measurement (with the SHA-256 of the checkpoint), on the standard presets' held-out episodes "
-            "(seed 12345, 100 episodes), learned policies on their most likely action at their final checkpoint. ")
-
-
 def write_terms(record: dict[str, dict]) -> None:
-    header = ["# Where the return comes from", "", made_by("terms", TERMS_RECORD) +
-              "Each term is summed over the steps and UAVs of an episode and averaged over the episodes; with no SER "
-              "bonus in evaluation, tracking + pair penalty + boundary penalty is the return. The pair penalty is "
-              "the standard 400 m one, whatever reach a run trained with; `of it, paid while the UAV tracks` is the "
-              "part charged to UAVs with a target in range at that step. Learned rows are the mean over the seeds "
-              "on disk when the record was made; `transfer_sizes.md` has every seed.", ""]
-    write_three_sizes(TERMS_RECORD.with_suffix(".md"), header, record, TERM_COLUMNS)
+    write_three_sizes("terms", TERMS_RECORD, "Where the return comes from",
+                      "Each term is summed over the steps and UAVs of an episode and averaged over the episodes; with "
+                      "no SER bonus in evaluation, tracking + pair penalty + boundary penalty is the return. The pair "
+                      "penalty is the standard 400 m one, whatever reach a run trained with; `of it, paid while the "
+                      "UAV tracks` is the part charged to UAVs with a target in range at that step. Learned rows are "
+                      "the mean over the seeds on disk when the record was made; `transfer_sizes.md` has every seed.",
+                      record, TERM_COLUMNS)
 
 
 SEPARATION_RECORD = ROOT.parent / "results" / "separation.json"
@@ -480,16 +479,16 @@ def separation_table() -> None:
 
 
 def write_separation(record: dict[str, dict]) -> None:
-    header = ["# How close the UAVs come to each other", "", made_by("separation", SEPARATION_RECORD) +
-              "Distances are between UAV positions at the steps (1 s apart, at 60 m/s), so a pair may pass closer "
-              "between two steps than the table shows. `UAV-steps with a teammate within D` is the share of UAV-steps "
-              "whose nearest teammate is D or nearer; `closest approach in an episode` is the least such distance of "
-              "the episode, over all UAVs and steps. The environment has no collisions of its own: the standard "
-              "reward's pair penalty, charged within 400 m, is its only term for keeping apart. Learned rows are the "
-              "mean over the seeds on disk when the record was made, with the exported policies of the rows trained "
-              "without the penalty (`pretrained/fmasac_<size>_nocollision`, a seed of each row); `transfer_sizes.md` "
-              "has every seed.", ""]
-    write_three_sizes(SEPARATION_RECORD.with_suffix(".md"), header, record, SEPARATION_COLUMNS)
+    write_three_sizes("separation", SEPARATION_RECORD, "How close the UAVs come to each other",
+                      "Distances are between UAV positions at the steps (1 s apart, at 60 m/s), so a pair may pass "
+                      "closer between two steps than the table shows. `UAV-steps with a teammate within D` is the "
+                      "share of UAV-steps whose nearest teammate is D or nearer; `closest approach in an episode` is "
+                      "the least such distance of the episode, over all UAVs and steps. The environment has no "
+                      "collisions of its own: the standard reward's pair penalty, charged within 400 m, is its only "
+                      "term for keeping apart. Learned rows are the mean over the seeds on disk when the record was "
+                      "made, with the exported policies of the rows trained without the penalty "
+                      "(`pretrained/fmasac_<size>_nocollision`, a seed of each row); `transfer_sizes.md` has every "
+                      "seed.", record, SEPARATION_COLUMNS)
 
 
 def main() -> None:

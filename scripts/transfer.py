@@ -186,14 +186,18 @@ def run_entry(folder: Path, label: str) -> dict:
 def training_seconds(folder: Path, steps: int) -> float | None:
     """A run's seconds of training up to its checkpoint at ``steps`` (metrics.csv's wall_time, summed over
     resumes), or None where its metrics do not reach that checkpoint."""
+    from swarmtrack.errors import SwarmtrackError
     from swarmtrack.eval.figures import read_metrics
     from swarmtrack.layout import METRICS_FILE
 
     if not (folder / METRICS_FILE).exists():
         return None
-    metrics = read_metrics(folder)
-    at = np.flatnonzero(metrics["env_steps"] == steps)
-    return float(metrics["wall_time"][at[-1]]) if len(at) else None
+    try:
+        metrics = read_metrics(folder)
+        at = np.flatnonzero(metrics["env_steps"] == steps)
+        return float(metrics["wall_time"][at[-1]]) if len(at) else None
+    except (KeyError, ValueError) as exc:  # a file edited by hand, or not this project's
+        raise SwarmtrackError(f"{folder / METRICS_FILE}: no readable env_steps and wall_time ({exc})") from None
 
 
 def trained_policy(folder: Path):

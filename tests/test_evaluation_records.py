@@ -307,6 +307,14 @@ def test_a_recorded_run_gains_its_training_time_without_being_scored_again(scrip
     entry = transfer.run_entry(folder, "a row")
     assert entry["train_seconds"] == 5580.0 and entry["steps"] == 4_000
     assert transfer.training_seconds(folder, 3_000) is None
+    from swarmtrack.errors import SwarmtrackError
+
+    good = (folder / METRICS_FILE).read_text()
+    for broken in ("env_steps,episodes\n4000,40\n", "env_steps,wall_time\nabc,1\n"):
+        (folder / METRICS_FILE).write_text(broken)
+        with pytest.raises(SwarmtrackError, match="metrics.csv: no readable env_steps and wall_time"):
+            transfer.training_seconds(folder, 4_000)
+    (folder / METRICS_FILE).write_text(good)
 
     path = tmp_path / "record.json"
     old = {k: v for k, v in entry.items() if k != "train_seconds"}

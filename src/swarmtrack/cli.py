@@ -198,6 +198,9 @@ def cmd_train(args) -> int:
         if spec.train.reward_safe_distance is not None:
             print(f"the learner trains on a reward with safe distance {spec.train.reward_safe_distance:g} m; "
                   f"evaluations score the environment's ({spec.env_config.safe_distance:g} m)", file=sys.stderr)
+        if spec.train.reward_pair_weight != 1.0:
+            print(f"the learner trains with the pair penalty weighted {spec.train.reward_pair_weight:g}; "
+                  "evaluations score the environment's (weight 1)", file=sys.stderr)
         if run.spec.init_from:
             source = run.spec.init_from
             print(f"starting from {source['run']} at {source['env_steps']:,} steps: copied "

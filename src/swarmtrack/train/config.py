@@ -38,6 +38,10 @@ class TrainConfig:
     zero point. None: the environment's ``safe_distance`` (the paper's 400 m). Ours, for large swarms:
     a shorter reach lets two UAVs share a target (docs/learning.md). Evaluation, during training and
     after, always scores the environment's own reward."""
+    reward_pair_weight: float = 1.0
+    """Multiplies the pair penalty (each UAV's collision term) in the reward the learner trains on; 1: the
+    environment's reward. Ours, to ask whether a short-reach penalty is ignored for being too small
+    (docs/learning.md). Like ``reward_safe_distance``, it leaves every evaluation's reward alone."""
     use_ser: bool = True
     """Add the SER reward with kappa annealed over training episodes (False: fmasac-no-ser)."""
     relabel_ser: bool = True
@@ -61,6 +65,7 @@ class TrainConfig:
                          "checkpoint_interval", "keep_checkpoints", "threads"), at_least(1)),
         "reward_safe_distance": above(0),  # metres; none: the environment's safe_distance
         "updates_per_episode": above(0),
+        "reward_pair_weight": at_least(0),
     }
 
     def __post_init__(self) -> None:

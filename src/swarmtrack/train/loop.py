@@ -559,7 +559,7 @@ class Run:
         tc = self.spec.train
         cfg = self.spec.env_config
         kappa = np.array([ser_weight(self.episodes + b, cfg) if tc.use_ser else 0.0 for b in range(tc.num_envs)])
-        episodes, metrics = collect_episodes(self.env, self.policy, kappa)
+        episodes, metrics = collect_episodes(self.env, self.policy, kappa, tc.reward_pair_weight)
         self.episodes += tc.num_envs
         self.env_steps += tc.num_envs * cfg.episode_limit
         success = metrics.success.mean(axis=1)

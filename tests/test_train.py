@@ -339,3 +339,39 @@ def test_reward_safe_distance_changes_the_training_reward_only(tmp_path, capsys)
         err = capsys.readouterr().err
         assert "reward_safe_distance" in err and why in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_reward_pair_weight_scales_the_pair_penalty_of_the_training_reward_only(tmp_path, capsys):
+    """train.reward_pair_weight=w adds (w - 1) x each UAV's collision term to what the learner is paid, in
+    the team reward and in each UAV's share alike, and leaves the episode metrics on the environment's own
+    reward. Checked by linearity on the same episodes: weight 0 removes the term, weight 3 adds it twice."""
+    from swarmtrack.env import make_config, vector_env
+    from swarmtrack.policies import make_policy
+    from swarmtrack.train.rollout import collect_episodes
+
+    cfg = make_config("3v3")  # UAVs start within 500 m of each other, inside the 400 m penalty often
+    rolled = {}
+    for weight in (0.0, 1.0, 3.0):
+        rolled[weight] = collect_episodes(vector_env(cfg, num_envs=4, seed=5), make_policy("random", cfg, seed=1),
+                                          np.full(4, 0.5), pair_weight=weight)
+    (zero, m0), (one, m1), (three, m3) = rolled[0.0], rolled[1.0], rolled[3.0]
+    penalty = one["reward"] - zero["reward"]  # the team's collision terms, summed over the UAVs, each step
+    assert penalty.min() < -0.5 and penalty.max() <= 0.0
+    np.testing.assert_allclose(three["reward"] - one["reward"], 2 * penalty, atol=1e-4)
+    np.testing.assert_allclose(three["agent_reward"] - one["agent_reward"],
+                               2 * (one["agent_reward"] - zero["agent_reward"]), atol=1e-4)
+    for episodes in (zero, three):
+        np.testing.assert_allclose(episodes["agent_reward"].sum(-1), episodes["reward"], atol=1e-4)
+        np.testing.assert_array_equal(episodes["obs"], one["obs"])
+    np.testing.assert_array_equal(m0.returns, m1.returns)
+    np.testing.assert_array_equal(m3.returns, m1.returns)
+    tiny = [f"{k}={v}" for k, v in TINY.items()]
+    assert main(["train", "--algo", "fmasac", "--steps", "20", "--set", *tiny, "reward_pair_weight=10",
+                 "--out", str(tmp_path / "cli"), "--no-progress"]) == 0
+    assert "pair penalty weighted 10; evaluations score the environment's (weight 1)" in capsys.readouterr().err
+    assert yaml.safe_load((tmp_path / "cli" / "config.yaml").read_text())["train"]["reward_pair_weight"] == 10.0
+    assert RunSpec.load(tmp_path / "cli").train.reward_pair_weight == 10.0
+    args = ["train", "--algo", "fmasac", "--set", "reward_pair_weight=-1", "--out", str(tmp_path / "x")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "reward_pair_weight" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x").exists()

@@ -24,7 +24,8 @@ runs (``runs/sizes/fmasac_<size>_seed<k>``, today's defaults; ``fmasac_<size>_b1
 episodes per minibatch; ``mappo_<size>_seed<k>``, ``masac_<size>_seed<k>``, ``maddpg_<size>_seed<k>``
 and their ``_b10`` twins; ``maddpg_<size>[_b10]_state_seed<k>``, trained with ``critic_input=state``;
 ``mappo_<size>_nocollision_seed<k>``, trained with ``safe_distance=1``;
-``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; each at its final checkpoint, and
+``<algo>_<size>_safe<D>_seed<k>``, trained with ``safe_distance=D``; ``fmasac_<size>_safe25x10_seed<k>``, with
+``reward_safe_distance=25 reward_pair_weight=10``; each at its final checkpoint, and
 a run still training left out until it finishes; every one evaluated on the standard size),
 the 5v5 policies trained without the penalty unchanged on 3v3 and 10v10 and fine-tuned from them on 10v10
 (``runs/finetune/fmasac_5v5_nocollision_seed<j>_to_10v10_nocollision_300k_seed<k>``, from 5v5 seed j),
@@ -350,6 +351,8 @@ FMASAC_SAFE200 = "FMASAC trained on the size with the pair penalty within 200 m"
 FMASAC_SAFE100 = "FMASAC trained on the size with the pair penalty within 100 m"
 # within 25 m: a reach for keeping clear of each other only, not for spreading out
 FMASAC_SAFE25 = "FMASAC trained on the size with the pair penalty within 25 m"
+# the same reach with the penalty ten times as large (reward_pair_weight=10): is 25 m ignored for being cheap?
+FMASAC_SAFE25_X10 = "FMASAC trained on the size with the pair penalty within 25 m, ten times as large"
 MAPPO_SAFE200 = "MAPPO trained on the size with the pair penalty within 200 m"
 MAPPO_SAFE100 = "MAPPO trained on the size with the pair penalty within 100 m"
 MASAC_SIZE_SPECIFIC = "MASAC trained on the size (defaults)"
@@ -366,7 +369,7 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              FMASAC_NO_COLLISION_B10: "fmasac_SIZE_b10_nocollision_seed*",
              FMASAC_NO_COLLISION_B10_HALF: "fmasac_SIZE_b10_half_nocollision_seed*",
              FMASAC_SAFE200: "fmasac_SIZE_safe200_seed*", FMASAC_SAFE100: "fmasac_SIZE_safe100_seed*",
-             FMASAC_SAFE25: "fmasac_SIZE_safe25_seed*",
+             FMASAC_SAFE25: "fmasac_SIZE_safe25_seed*", FMASAC_SAFE25_X10: "fmasac_SIZE_safe25x10_seed*",
              MAPPO_SIZE_SPECIFIC: "mappo_SIZE_seed*", MAPPO_NO_COLLISION: "mappo_SIZE_nocollision_seed*",
              MAPPO_SAFE200: "mappo_SIZE_safe200_seed*", MAPPO_SAFE100: "mappo_SIZE_safe100_seed*",
              MASAC_SIZE_SPECIFIC: "masac_SIZE_seed*", MASAC_SIZE_SPECIFIC_B10: "masac_SIZE_b10_seed*",
@@ -562,7 +565,7 @@ def write_sizes(record: dict[str, dict]) -> None:
 # Table 5's learners -> the size-specific rows that train them, in the order they are shown (each is one
 # setting of today's defaults, or that with one flag); a learner with none is shown as not run
 TABLE5_LEARNERS = {"fmasac": (SIZE_SPECIFIC, SIZE_SPECIFIC_B10, FMASAC_SAFE200, FMASAC_SAFE100, FMASAC_SAFE25,
-                              FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10),
+                              FMASAC_SAFE25_X10, FMASAC_NO_COLLISION, FMASAC_NO_COLLISION_B10),
                    "mappo": (MAPPO_SIZE_SPECIFIC, MAPPO_SAFE200, MAPPO_SAFE100, MAPPO_NO_COLLISION),
                    "masac": (MASAC_SIZE_SPECIFIC, MASAC_SIZE_SPECIFIC_B10),
                    "maddpg": (MADDPG_SIZE_SPECIFIC, MADDPG_SIZE_SPECIFIC_B10, MADDPG_STATE_CRITIC,

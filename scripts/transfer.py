@@ -28,7 +28,9 @@ and their ``_b10`` twins; ``maddpg_<size>[_b10]_state_seed<k>``, trained with ``
 ``reward_safe_distance=25 reward_pair_weight=10``; each at its final checkpoint, and
 a run still training left out until it finishes; every one evaluated on the standard size),
 the 5v5 policies trained without the penalty unchanged on 3v3 and 10v10 and fine-tuned from them on 10v10
-(``runs/finetune/fmasac_5v5_nocollision_seed<j>_to_10v10_nocollision_300k_seed<k>``, from 5v5 seed j),
+(``runs/finetune/fmasac_5v5_nocollision_seed<j>_to_10v10_nocollision_300k_seed<k>``, from 5v5 seed j), and
+fine-tuned from them on 5v5 and 10v10 with the pair penalty within 25 m at ten times the weight
+(``runs/finetune/fmasac_5v5_nocollision_seed<j>_to_<size>_safe25x10_300k_seed<k>``),
 the exported runs of the paper's settings (``pretrained/fmasac_5v5``, ``fmasac_10v10``) and the reference
 policies, on the same episodes. Every evaluation is kept in ``results/transfer_sizes.json`` with the SHA-256 of
 its checkpoint, so ``results/transfer_sizes.md`` and ``.png`` are re-made from that record once the run folders
@@ -334,6 +336,11 @@ RENAMED_ROWS = {
 FROM_5V5_SAFE100 = "fmasac_5v5_safe100_seed*"
 FINE_TUNED_5V5_SAFE100 = ("FMASAC trained on 5v5 with the pair penalty within 100 m, then 300k steps on the size "
                           "with it (batch_size=10)")
+# the 5v5 policies trained without the penalty, then 300k steps (no SER) with the pair penalty within 25 m at ten
+# times the weight (reward_safe_distance=25 reward_pair_weight=10): can a policy that already finds and shares
+# targets learn to keep clear of its teammates, where one trained so from scratch found fewer targets?
+FINE_TUNED_5V5_SAFE25_X10 = ("FMASAC trained on 5v5 without the collision penalty, then 300k steps on the size with "
+                             "the pair penalty within 25 m, ten times as large")
 SIZE_SPECIFIC = "FMASAC trained on the size (defaults)"
 SIZE_SPECIFIC_PAPER = "FMASAC trained on the size (paper's settings)"
 # 10 episodes of 10v10 are about the 96 UAV-episodes of a 3v3 minibatch of 32, at a third of the update's cost
@@ -379,7 +386,7 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
 
 # the learned rows of the sizes tables, in the order shown (transfer_sizes.md, tracking_behaviour_sizes.md)
 LEARNED_SIZE_LABELS = (ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, ZERO_SHOT_5V5, FINE_TUNED_5V5,
-                       FINE_TUNED_5V5_SAFE100)
+                       FINE_TUNED_5V5_SAFE100, FINE_TUNED_5V5_SAFE25_X10)
 
 
 def record_key(policy: Path | str, size: str) -> str:
@@ -401,6 +408,8 @@ def size_policies() -> list[tuple[str, Path, str]]:
                   for p in sorted(FINETUNE.glob(f"{FROM_5V5}_to_{size}_nocollision_300k_seed*"))]
         found += [(FINE_TUNED_5V5_SAFE100, p, size)
                   for p in sorted(FINETUNE.glob(f"{FROM_5V5_SAFE100}_to_{size}_safe100_300k_seed*"))]
+        found += [(FINE_TUNED_5V5_SAFE25_X10, p, size)
+                  for p in sorted(FINETUNE.glob(f"{FROM_5V5}_to_{size}_safe25x10_300k_seed*"))]
         for label, pattern in SIZE_RUNS.items():
             found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":
@@ -552,7 +561,7 @@ def write_sizes(record: dict[str, dict]) -> None:
     atomic_write_bytes(RESULTS / "transfer_sizes.md", "\n".join(lines).encode())
     print(f"wrote {RESULTS / 'transfer_sizes.md'}")
     from_smaller = [ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, ZERO_SHOT_5V5, FINE_TUNED_5V5,
-                    FINE_TUNED_5V5_SAFE100]
+                    FINE_TUNED_5V5_SAFE100, FINE_TUNED_5V5_SAFE25_X10]
     write_figure({label: {s: v for s, v in by_size.items() if v} for label, by_size in rows.items()},
                  RESULTS / "transfer_sizes.png",
                  {"From a smaller swarm (zero-shot, fine-tuned), beside training on the size at the defaults":

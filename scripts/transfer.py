@@ -383,6 +383,13 @@ SIZE_RUNS = {SIZE_SPECIFIC: "fmasac_SIZE_seed*", SIZE_SPECIFIC_B10: "fmasac_SIZE
              MADDPG_SIZE_SPECIFIC: "maddpg_SIZE_seed*", MADDPG_SIZE_SPECIFIC_B10: "maddpg_SIZE_b10_seed*",
              MADDPG_STATE_CRITIC: "maddpg_SIZE_state_seed*", MADDPG_STATE_CRITIC_B10: "maddpg_SIZE_b10_state_seed*"}
 
+# label -> the fine-tuned run folders' name pattern under runs/finetune/ (SIZE: the size fine-tuned on)
+FINETUNE_RUNS = {FINE_TUNED: "fmasac_3v3_defaults_to_SIZE_seed*",
+                 FINE_TUNED_NO_COLLISION: "fmasac_3v3_defaults_to_SIZE_nocollision_seed*",
+                 FINE_TUNED_5V5: f"{FROM_5V5}_to_SIZE_nocollision_300k_seed*",
+                 FINE_TUNED_5V5_SAFE100: f"{FROM_5V5_SAFE100}_to_SIZE_safe100_300k_seed*",
+                 FINE_TUNED_5V5_SAFE25_X10: f"{FROM_5V5}_to_SIZE_safe25x10_300k_seed*"}
+
 
 # the learned rows of the sizes tables, in the order shown (transfer_sizes.md, tracking_behaviour_sizes.md)
 LEARNED_SIZE_LABELS = (ZERO_SHOT, FINE_TUNED, FINE_TUNED_NO_COLLISION, *SIZE_RUNS, ZERO_SHOT_5V5, FINE_TUNED_5V5,
@@ -399,17 +406,10 @@ def size_policies() -> list[tuple[str, Path, str]]:
     """(label, run folder, scenario) of every learned policy the sizes table evaluates, found on disk."""
     found = [(ZERO_SHOT, PRETRAINED / "fmasac_3v3_defaults", size) for size in SIZES]
     for size in SIZES:
-        found += [(FINE_TUNED, p, size) for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_seed*"))]
-        found += [(FINE_TUNED_NO_COLLISION, p, size)
-                  for p in sorted(FINETUNE.glob(f"fmasac_3v3_defaults_to_{size}_nocollision_seed*"))]
         if size != "5v5":  # on 5v5 these are the size-specific row itself
             found += [(ZERO_SHOT_5V5, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(FROM_5V5))]
-        found += [(FINE_TUNED_5V5, p, size)
-                  for p in sorted(FINETUNE.glob(f"{FROM_5V5}_to_{size}_nocollision_300k_seed*"))]
-        found += [(FINE_TUNED_5V5_SAFE100, p, size)
-                  for p in sorted(FINETUNE.glob(f"{FROM_5V5_SAFE100}_to_{size}_safe100_300k_seed*"))]
-        found += [(FINE_TUNED_5V5_SAFE25_X10, p, size)
-                  for p in sorted(FINETUNE.glob(f"{FROM_5V5}_to_{size}_safe25x10_300k_seed*"))]
+        for label, pattern in FINETUNE_RUNS.items():
+            found += [(label, p, size) for p in sorted(FINETUNE.glob(pattern.replace("SIZE", size)))]
         for label, pattern in SIZE_RUNS.items():
             found += [(label, p, size) for p in sorted((ROOT / "runs" / "sizes").glob(pattern.replace("SIZE", size)))]
         if size != "3v3":

@@ -54,9 +54,15 @@ def main() -> None:
                      + " | ".join(f"{cell[p]['success_rate']:.3f}" for p in POLICIES) + " | "
                      + " | ".join(f"{cell[p]['mean_return']:.1f} ± {cell[p]['return_std']:.1f}" for p in POLICIES)
                      + " |")
+    lines += ["", "Distinct targets tracked (of m; more than 70 steps with some UAV in range):", "",
+              "| scenario | " + " | ".join(POLICIES) + " |", "|---|" + "---|" * len(POLICIES)]
+    for scenario in SCENARIOS:
+        cell = {r["policy"]: r for r in rows if r["scenario"] == scenario}
+        lines.append(f"| {scenario} | " + " | ".join(f"{cell[p]['tracked_targets']:.2f}" for p in POLICIES) + " |")
     lines += ["", "Success rate: the fraction of UAV-episodes with more than 70 tracking steps. Bound: the",
               "reachability upper bound on any policy's success rate on the same episodes. Return: the team",
-              "return (kappa = 0), mean ± std over episodes."]
+              "return (kappa = 0), mean ± std over episodes. `pooled` and `pooled-share` plan for the whole",
+              "swarm from every UAV's sightings (docs/environment.md#policies-that-need-no-training)."]
     atomic_write_bytes("results/heuristics.md", ("\n".join(lines) + "\n").encode())
 
 

@@ -25,12 +25,14 @@ from .experiments.reproduce import STAGES, reproduce
 from .io import atomic_write_bytes, atomic_write_json, provenance, read_json
 from .layout import EVAL_FILE
 from .niceness import NICE_RANGE, check_niceness, run_niced
-from .policies import make_policy
+from .policies import POLICIES, make_policy
 from .settings import bounds_of
 from .tables import counted, fixed
 from .train import Run, RunSpec, TrainConfig, load_trained_policy
 from .train.config import field_docs
 from .train.loop import OFF_POLICY_SETTINGS
+
+POLICY_HELP = f"{', '.join(POLICIES)} (instead of RUN_DIR)"
 
 
 class UsageError(SwarmtrackError):
@@ -312,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="run a policy on fresh episodes, print the metrics, write eval.json")
     p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
-    p.add_argument("--policy", default=None, help="random, greedy, tracker or oracle (instead of RUN_DIR)")
+    p.add_argument("--policy", default=None, help=POLICY_HELP)
     _scenario_args(p)
     p.add_argument("--episodes", type=int, default=100, help="held-out episodes (default 100)")
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
@@ -325,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("render", help="one episode as a trajectory picture (.png) or animation (.gif)")
     p.add_argument("run_dir", nargs="?", default=None, metavar="RUN_DIR", help="a training run folder")
-    p.add_argument("--policy", default=None, help="random, greedy, tracker or oracle (instead of RUN_DIR)")
+    p.add_argument("--policy", default=None, help=POLICY_HELP)
     _scenario_args(p)
     p.add_argument("--stochastic", action="store_true", help="sample actions (trained policies)")
     p.add_argument("--out", required=True, help="FILE.png or FILE.gif")

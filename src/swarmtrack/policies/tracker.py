@@ -27,6 +27,20 @@ def _mirror(xy: np.ndarray, psi: np.ndarray, L: float) -> tuple[np.ndarray, np.n
     return np.clip(np.stack([x, y], -1), 0.0, L), psi
 
 
+def best_search_bearing(dx: np.ndarray, dy: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """[B, n]: the centre of the bearing bin (of SEARCH_BINS) holding the most weight.
+
+    ``dx``, ``dy`` and ``weight`` are [B, n, P]: each hypothetical target's offset from each UAV and
+    what it is worth to that UAV (0 for one ruled out).
+    """
+    bearing = np.arctan2(dy, dx)
+    k = ((bearing + math.pi) * (SEARCH_BINS / (2 * math.pi))).astype(np.int64) % SEARCH_BINS
+    rows = np.arange(weight.shape[0] * weight.shape[1]).reshape(weight.shape[:2])[..., None]
+    score = np.bincount((rows * SEARCH_BINS + k).ravel(), weights=weight.ravel(), minlength=rows.size * SEARCH_BINS)
+    best = score.reshape(*weight.shape[:2], SEARCH_BINS).argmax(-1)
+    return -math.pi + (best + 0.5) * (2 * math.pi / SEARCH_BINS)
+
+
 class TrackerPolicy:
     """Greedy's pursuit rule with a memory of every target, a commitment to one, and a guided search.
 
@@ -114,13 +128,7 @@ class TrackerPolicy:
             ex, ey = dx - m_rel[..., s, 0, None], dy - m_rel[..., s, 1, None]
             alive &= ~((ex * ex + ey * ey <= r2) & mate_seen[..., s, None])
         self.alive = alive
-        weight = np.where(alive, np.exp(-np.sqrt(d2) / SEARCH_SCALE), 0.0)
-        bearing = np.arctan2(dy, dx)
-        k = ((bearing + math.pi) * (SEARCH_BINS / (2 * math.pi))).astype(np.int64) % SEARCH_BINS
-        rows = np.arange(alive.shape[0] * alive.shape[1]).reshape(alive.shape[:2])[..., None]
-        score = np.bincount((rows * SEARCH_BINS + k).ravel(), weights=weight.ravel(), minlength=rows.size * SEARCH_BINS)
-        best = score.reshape(*alive.shape[:2], SEARCH_BINS).argmax(-1)
-        return -math.pi + (best + 0.5) * (2 * math.pi / SEARCH_BINS), alive.any(-1)
+        return best_search_bearing(dx, dy, np.where(alive, np.exp(-np.sqrt(d2) / SEARCH_SCALE), 0.0)), alive.any(-1)
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
         cfg, lay = self.cfg, self.layout

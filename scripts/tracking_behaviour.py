@@ -47,6 +47,8 @@ ONE_V_ONE = {"n_uavs": 1, "n_targets": 1}  # the 3v3 map and spawn square, one U
 LADDER_RUNS = {"mappo_1v1": ("mappo", 500_000, ablation.MAPPO_BODY64),
                "fmasac_1v1": ("fmasac", 500_000, ablation.RELABEL)}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
+# on 5v5 and 10v10 also the planners over every UAV's sightings: one UAV per target, and with sharing
+SIZE_REFERENCES = (*REFERENCES, "pooled", "pooled-share")
 ABLATION_ROWS = ("+ SER relabelled, 1M steps", "+ SER relabelled, target memory", "+ individual credit",
                  "mappo + body, 64 episodes/rollout", "mappo + body, 64/rollout, target memory",
                  "mappo + body, 64/rollout, individual credit")
@@ -204,7 +206,7 @@ def sizes() -> None:
     carried = give_way_on_disk(record, [(label, size, seed) for label, _, size, seed in found])
     for size in ("5v5", "10v10"):
         cfg = make_config(size)
-        for name in REFERENCES:
+        for name in SIZE_REFERENCES:
             record.keep(transfer.record_key(name, size), {"label": name, "scenario": size, "seeds": []},
                         stats(transfer.reference_policy(name), cfg))
         for label, folder, sz, seed in found:
@@ -215,7 +217,7 @@ def sizes() -> None:
                         {"label": label, "scenario": size, "seeds": [seed], "sha256": checkpoint_digest(ckpt)},
                         stats(transfer.trained_policy(folder), cfg))
     record.save()  # the carried rows given way
-    write_sizes(record.entries, [*REFERENCES, *transfer.LEARNED_SIZE_LABELS])
+    write_sizes(record.entries, [*SIZE_REFERENCES, *transfer.LEARNED_SIZE_LABELS])
 
 
 def write_sizes(record: dict[str, dict], labels: list[str]) -> None:

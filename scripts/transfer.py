@@ -64,7 +64,9 @@ SCENARIOS = {
     "5 UAVs, 3 targets (3v3 map)": ("3v3", {"n_uavs": 5}), "3 UAVs, 5 targets (3v3 map)": ("3v3", {"n_targets": 5}),
     "3v3-uniform": ("3v3-uniform", {}), "5v5-uniform": ("5v5-uniform", {}), "10v10-uniform": ("10v10-uniform", {}),
 }
-REFERENCES = ("greedy", "tracker", "oracle")
+# pooled and pooled-share plan for the whole swarm from every UAV's sightings: how far a search gets that never
+# puts two UAVs on one target (what the standard reward pays for), and what sharing adds
+REFERENCES = ("greedy", "tracker", "oracle", "pooled", "pooled-share")
 # the rows of learning_ablation.py that train set-encoder policies on 3v3 -> their label here
 SET_ROWS = {"individual-credit-target-memory-sets": "FMASAC (sets, memory), trained on 3v3",
             "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3",
@@ -754,7 +756,7 @@ def penalty_points(record: dict[str, dict], learner: str, size: str) -> list[tup
 def write_penalty_figure(record: dict[str, dict], dest: Path | None = None) -> None:
     """Success against distinct targets (top) and against the standard return (bottom) on 5v5 and 10v10 as the
     pair penalty's reach shrinks in training: each learner a line from 400 m (the defaults) to 1 m (none), each
-    seed a dot, the tracker and oracle beside them."""
+    seed a dot, the tracker, the oracle and the pooled planners beside them."""
     from matplotlib.figure import Figure
 
     dest = RESULTS / "collision_penalty.png" if dest is None else dest
@@ -774,12 +776,14 @@ def write_penalty_figure(record: dict[str, dict], dest: Path | None = None) -> N
                     # every other label a line higher: neighbouring reaches can share a success rate
                     ax.annotate(f"{reach} m" if reach > 1 else "none", (x, y), textcoords="offset points",
                                 xytext=(offset[0], offset[1] + 10 * (i % 2)), ha=align, fontsize=8, color=colour)
-            for ref, marker in (("tracker", "s"), ("oracle", "*")):
+            for ref, marker in (("tracker", "s"), ("oracle", "*"), ("pooled", "P"), ("pooled-share", "X")):
                 entry = record.get(record_key(ref, size))
                 if entry:
                     ax.plot(entry[key], entry["success"], marker, color="grey", ms=9, label=ref)
             m = int(size.split("v")[1])
             if key == "targets":
+                # n = m: a swarm that never puts two UAVs on one target has success at most targets / m
+                ax.plot([0, m], [0, 1], ":", color="grey", lw=1, label="one UAV per target")
                 ax.set_xlim(0, m)
             else:
                 ax.set_xlim(left=0)
@@ -789,7 +793,7 @@ def write_penalty_figure(record: dict[str, dict], dest: Path | None = None) -> N
             ax.grid(alpha=0.3)
         axes[row][0].set_ylabel("held-out success rate")
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)  # the top panels have every entry
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(dest)
     print(f"wrote {dest}")

@@ -4,7 +4,7 @@ unchanged on other swarm sizes, beside the reference policies on the same episod
     python scripts/transfer.py            # evaluates what is missing (cached), writes the table and figure
     python scripts/transfer.py finetune   # first fine-tunes each finished 3v3 FMASAC run on 5v5 and 10v10
     python scripts/transfer.py sizes      # zero-shot, fine-tuned and size-specific policies on 3v3, 5v5, 10v10
-    python scripts/transfer.py export     # the median 5v5 and 10v10 seeds without the collision penalty -> pretrained/
+    python scripts/transfer.py export     # median seeds without the pair penalty (5v5, 10v10, from 5v5) -> pretrained/
 
 Reads the finished run folders of ``scripts/learning_ablation.py`` whose settings include ``encoder=sets``
 (their final checkpoint), evaluates each on every scenario below (100 held-out episodes, seed 12345, the
@@ -441,7 +441,9 @@ def sizes() -> int:
 # the size-specific rows whose median seed goes to pretrained/, under these names: the best 10v10 and 5v5
 # policies here, both trained without the collision penalty
 EXPORTS = ((FMASAC_NO_COLLISION_B10, "10v10", "fmasac_10v10_nocollision"),
-           (FMASAC_NO_COLLISION, "5v5", "fmasac_5v5_nocollision"))
+           (FMASAC_NO_COLLISION, "5v5", "fmasac_5v5_nocollision"),
+           # the best 10v10 row: 5v5 without the penalty, then 300k steps of 10v10 without it
+           (FINE_TUNED_5V5, "10v10", "fmasac_10v10_from_5v5_nocollision"))
 
 
 def export() -> int:

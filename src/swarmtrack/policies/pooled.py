@@ -50,11 +50,12 @@ class PooledPolicy:
     privileged = True
 
     def __init__(self, cfg: EnvConfig, seed: int = 0, give_up_steps: int = 20, share: bool = False,
-                 particles: int = 512):
+                 particles: int = 512, search_scale: float = SEARCH_SCALE):
         self.cfg = cfg
         self.layout = ObsLayout.of(cfg)
         self.give_up_steps = give_up_steps
         self.share = share
+        self.search_scale = search_scale  # metres: a hypothetical target this much nearer counts e times more
         half_side = 0.5 * cfg.spawn_fraction * cfg.map_size
         self.search_radius = min(half_side + cfg.obs_range, 0.45 * cfg.map_size)
         # the same hypothetical target paths as the tracker, drawn from the same seed
@@ -112,7 +113,7 @@ class PooledPolicy:
         self.alive &= ~(d2 <= cfg.obs_range**2).any(1)  # ruled out by any UAV
         owner = np.where(searching[..., None], d2, np.inf).argmin(1)  # [B, P] the nearest searcher
         mine = self.alive[:, None, :] & (owner[:, None, :] == np.arange(cfg.n_uavs)[None, :, None])
-        weight = np.where(mine, np.exp(-np.sqrt(d2) / SEARCH_SCALE), 0.0)
+        weight = np.where(mine, np.exp(-np.sqrt(d2) / self.search_scale), 0.0)
         return best_search_bearing(dx, dy, weight), mine.any(-1)
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:

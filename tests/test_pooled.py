@@ -108,3 +108,21 @@ def test_pooling_tracks_more_distinct_targets_than_the_tracker_on_5v5():
     assert pooled.tracked_targets.mean() > tracker.tracked_targets.mean() + 0.3
     assert pooled.returns.mean() > tracker.returns.mean()
     assert shared.success_rate > pooled.success_rate + 0.15  # sharing is what buys success
+
+
+def test_crowds_of_three_or_more_can_out_earn_one_uav():
+    # The pair penalty charges each UAV for its nearest teammate only, and at most 1.5 a step.
+    target = np.array([[[1000.0, 1000.0]]])
+    # three UAVs 120 degrees apart, 190 m from the target: tracking 2 - 190/200 = 1.05 each, and each pair
+    # 190 * sqrt(3) = 329.1 m apart: collision 329.1/400 - 1.5 = -0.677 each
+    ring = 1000.0 + 190.0 * np.stack([np.cos(np.radians([0, 120, 240])), np.sin(np.radians([0, 120, 240]))], -1)
+    three = compute_rewards(make_config("3v3", n_uavs=3, n_targets=1), ring[None], target)
+    np.testing.assert_allclose(three["tracking"], np.full((1, 3), 1.05), atol=1e-9)
+    np.testing.assert_allclose(three["collision"], np.full((1, 3), 190 * np.sqrt(3) / 400 - 1.5), atol=1e-9)
+    assert three["reward"][0] == pytest.approx(3 * (1.05 + 190 * np.sqrt(3) / 400 - 1.5))  # 1.118 > 1.05 alone
+    # five UAVs on top of the target: tracking 2, collision -1.5 each: 2.5 against 2 for one alone
+    five = compute_rewards(make_config("3v3", n_uavs=5, n_targets=1), np.repeat(target, 5, axis=1), target)
+    assert five["reward"][0] == pytest.approx(2.5)
+    # a pair on top of it earns 2 * 0.5 = 1, less than one UAV alone
+    two = compute_rewards(make_config("3v3", n_uavs=2, n_targets=1), np.repeat(target, 2, axis=1), target)
+    assert two["reward"][0] == pytest.approx(1.0)

@@ -107,6 +107,11 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
                                                                                        critic_input="state")),
     # MADDPG's critic over every UAV's observation history (MASAC's set critic) instead of the state
     "maddpg defaults + critic on histories": ("maddpg", 300_000, maddpg_settings(critic_input="histories")),
+    # the two rows above (today's MASAC and MADDPG defaults) to the full budget
+    "masac defaults + critic as sets, 1M steps": ("masac", 1_005_000, {
+        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets"}),
+    "maddpg defaults + critic on histories, 1M steps": ("maddpg", 1_005_000,
+                                                        maddpg_settings(critic_input="histories")),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
 TRAIN_ORDER = (("maddpg defaults + critic on histories", (0, 1, 2)),
@@ -132,7 +137,9 @@ TRAIN_ORDER = (("maddpg defaults + critic on histories", (0, 1, 2)),
                ("mappo + body, 64 episodes/rollout", (1, 2, 3, 4)), ("fmasac paper", (0, 1, 2)), ("+ no SER", (1, 2)),
                ("+ body frame", (0,)), ("+ H_target 0.3 log N_a", (0,)), ("+ actor lr 1e-3", (0,)),
                ("+ SER relabelled", (3, 4)), ("+ SER relabelled, td_lambda 0.9", (0,)),
-               ("+ SER relabelled, reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)))
+               ("+ SER relabelled, reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)),
+               ("masac defaults + critic as sets, 1M steps", (0,)),
+               ("maddpg defaults + critic on histories, 1M steps", (0,)))
 BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 # paper-settings rows of the committed reproduction grid: its folder's algo -> today's name of those settings
@@ -151,6 +158,8 @@ FOLDERS = {"+ SER relabelled, target memory": "target-memory-fmasac-defaults",
 DEFAULT_ROWS = ("+ individual credit, target memory, sets", "mappo defaults + target memory, sets")
 # also today's defaults, checked like the two above
 BASELINE_ROWS = ("masac defaults + critic as sets", "maddpg defaults + critic on histories")
+# the same two at the full budget, also checked
+BASELINE_ROWS_1M = ("masac defaults + critic as sets, 1M steps", "maddpg defaults + critic on histories, 1M steps")
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -270,7 +279,7 @@ def check_defaults() -> None:
     """The rows marked as today's defaults must be them."""
     from swarmtrack.train import RunSpec
 
-    for name in DEFAULT_ROWS + BASELINE_ROWS:
+    for name in DEFAULT_ROWS + BASELINE_ROWS + BASELINE_ROWS_1M:
         algo, _steps, settings = VARIANTS[name]
         spec = RunSpec.from_settings(algo, SCENARIO, 0, {})
         for key, value in settings.items():
@@ -377,7 +386,7 @@ def variant_rows(record: dict) -> tuple[list[str], list[dict], dict[str, dict[in
                  for s, run in runs.items() if run["steps"] < steps]
         state = f" ({', '.join(where)})" if where else ""
         done = [run["minutes"] for run in runs.values() if run["minutes"] is not None]
-        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS + BASELINE_ROWS else name
+        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS + BASELINE_ROWS + BASELINE_ROWS_1M else name
         lines.append(f"| {label} | {next(iter(runs.values()))['changed']} | {' '.join(runs)}{state} | "
                      f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
                      f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "

@@ -467,7 +467,8 @@ PAPER_SUCCESS_3V3 = "1.00"  # the paper's Table 5, FMASAC on 3v3
 
 def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: dict[str, dict]) -> None:
     """The README's results table (between its markers) from the same held-out evaluations as the table:
-    the default rows at both milestones, the main job (FMASAC seed 0 at 300k), the references."""
+    the default rows at both milestones, MASAC's and MADDPG's at the full budget, the main job (FMASAC seed 0
+    at 150k), the references."""
     from swarmtrack.experiments.stats import bootstrap_ci
     from swarmtrack.train.checkpoint import checkpoint_steps
 
@@ -492,6 +493,9 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
             row(f"FMASAC, 300k steps, {seeds(summary[fm][300_000])}", summary[fm][300_000]),
             row(f"FMASAC, full budget (1,005,000 steps), {seeds(summary[fm][1_005_000])}", summary[fm][1_005_000]),
             row(f"MAPPO, full budget, {seeds(summary[mappo][1_005_000])}", summary[mappo][1_005_000])]
+    rows += [row(f"{label}, full budget, {seeds(summary[name][1_005_000])}", summary[name][1_005_000])
+             for label, name in zip(("MASAC", "MADDPG"), BASELINE_ROWS_1M, strict=True)
+             if summary.get(name, {}).get(1_005_000)]
     rows += [f"| {label} | {references[name]['success']:.3f} | {references[name]['tracked_targets']:.2f} | "
              f"{references[name]['return']:.0f} |" for name, label in (("greedy", "greedy heuristic (no memory)"),
                                                                      ("tracker", "tracker heuristic (memory)"),

@@ -516,7 +516,9 @@ def write_readme_results(summary: dict[str, dict[int, list[dict]]], references: 
 
 # rows whose median seed (by success at the last milestone) goes to pretrained/, under these names
 EXPORTS = {"+ individual credit, target memory, sets": "fmasac_3v3_defaults",
-           "mappo defaults + target memory, sets": "mappo_3v3_defaults"}
+           "mappo defaults + target memory, sets": "mappo_3v3_defaults",
+           "masac defaults + critic as sets, 1M steps": "masac_3v3_defaults",
+           "maddpg defaults + critic on histories, 1M steps": "maddpg_3v3_defaults"}
 
 
 PICTURES = {"fmasac_3v3_defaults": "fmasac_3v3_defaults"}  # exported policy -> results/<name>.png and .gif

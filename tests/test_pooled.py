@@ -57,11 +57,12 @@ def test_each_target_is_held_by_one_uav_at_most():
     assert held_steps > 32 * cfg.episode_limit  # it does hold targets: more than one UAV-step in five
 
 
-def test_acting_on_another_batch_size_without_reset_is_refused():
+@pytest.mark.parametrize("name", ["pooled", "tracker"])  # the two share the check (policies/base.py)
+def test_acting_on_another_batch_size_without_reset_is_refused(name):
     cfg = make_config("3v3")
     env = vector_env(cfg, num_envs=4)
     obs, _ = env.reset()
-    policy = make_policy("pooled", cfg)
+    policy = make_policy(name, cfg)
     policy.reset(2)
     with pytest.raises(ValueError, match=r"reset\(4\) first"):
         policy.act(obs)

@@ -16,6 +16,7 @@ import numpy as np
 from ..env.config import EnvConfig
 from ..env.core import wrap_angle
 from ..env.kernels import heading_rate
+from ..errors import SwarmtrackError
 
 
 class Policy(Protocol):
@@ -25,6 +26,12 @@ class Policy(Protocol):
     def reset(self, num_envs: int) -> None: ...
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray: ...
+
+
+def require_batch(obs: np.ndarray, expected: tuple[int, ...]) -> None:
+    """Refuse, in one line, observations for another (envs, UAVs) than a stateful policy was reset for."""
+    if obs.shape[:2] != tuple(expected):
+        raise SwarmtrackError(f"observations for {obs.shape[:2]} (envs, UAVs); reset({obs.shape[0]}) first")
 
 
 def heading_rates(cfg: EnvConfig) -> np.ndarray:

@@ -23,8 +23,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
-from ..errors import SwarmtrackError
-from .base import avoid_crowding, intercept_time, pursuit_heading, ring_search_heading, steer
+from .base import avoid_crowding, intercept_time, pursuit_heading, require_batch, ring_search_heading, steer
 from .tracker import NEVER, SEARCH_SCALE, TrackerPolicy, _mirror, best_search_bearing
 
 UNREACHABLE = 1e6  # cost of an assignment whose target cannot be reached in time
@@ -119,8 +118,7 @@ class PooledPolicy:
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
         cfg, lay = self.cfg, self.layout
-        if obs.shape[:2] != self.assigned.shape:
-            raise SwarmtrackError(f"observations for {obs.shape[:2]} (envs, UAVs); reset({obs.shape[0]}) first")
+        require_batch(obs, self.assigned.shape)
         own = lay.own(obs).astype(np.float64)
         xy = (own[..., :2] + 1.0) * cfg.center  # [B, n, 2] metres
         heading = np.arctan2(own[..., 3], own[..., 2])

@@ -10,7 +10,7 @@ import numpy as np
 from ..env.config import EnvConfig
 from ..env.observations import ObsLayout
 from ..errors import SwarmtrackError
-from .base import avoid_crowding, pursuit_heading, ring_search_heading, steer
+from .base import avoid_crowding, pursuit_heading, require_batch, ring_search_heading, steer
 
 NEVER = 1 << 40  # "steps since seen" of a target slot not seen this episode
 SEARCH_BINS = 16  # bearings a searching UAV chooses among
@@ -132,8 +132,7 @@ class TrackerPolicy:
 
     def act(self, obs: np.ndarray, world: dict[str, Any] | None = None) -> np.ndarray:
         cfg, lay = self.cfg, self.layout
-        if obs.shape[:2] != self.unseen.shape[:2]:
-            raise SwarmtrackError(f"observations for {obs.shape[:2]} (envs, UAVs); reset({obs.shape[0]}) first")
+        require_batch(obs, self.unseen.shape[:2])
         own = lay.own(obs).astype(np.float64)
         xy = (own[..., :2] + 1.0) * cfg.center  # [B, n, 2] metres
         heading = np.arctan2(own[..., 3], own[..., 2])

@@ -50,8 +50,7 @@ MAPPO_MEMORY = {**MAPPO_BODY64, "target_memory": True}
 INDIVIDUAL = {**RELABEL, "credit": "individual"}  # + target memory = today's fmasac defaults (checked by `table`)
 MAPPO_INDIVIDUAL = {**MAPPO_BODY64, "credit": "individual"}  # + target memory = today's mappo defaults
 
-# name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above
-# ("+ no SER" replaces the SER reward altogether, as the paper's fmasac-no-ser ablation does).
+
 def maddpg_settings(**extra) -> dict:
     """FMASAC's treatment of the inputs for MADDPG (no entropy target, its own actor learning rate), plus
     ``extra``."""
@@ -59,6 +58,12 @@ def maddpg_settings(**extra) -> dict:
             "target_memory": True, "encoder": "sets", **extra}
 
 
+# today's MASAC and MADDPG defaults (checked by `table`): MASAC's critic reads the UAVs' views as sets, MADDPG's
+# critic their observation histories
+MASAC_DEFAULTS = {**INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets"}
+MADDPG_DEFAULTS = maddpg_settings(critic_input="histories")
+# name -> (algo, steps, settings); the FMASAC rows are cumulative, each adds one change to the row above
+# ("+ no SER" replaces the SER reward altogether, as the paper's fmasac-no-ser ablation does).
 VARIANTS: dict[str, tuple[str, int, dict]] = {
     "fmasac paper": ("fmasac", 300_000, PAPER),
     "+ body frame": ("fmasac", 300_000, BODY),
@@ -98,20 +103,17 @@ VARIANTS: dict[str, tuple[str, int, dict]] = {
     # own part by)
     "mappo defaults + value as sets": ("mappo", 1_005_000, {**MAPPO_INDIVIDUAL, "target_memory": True,
                                                             "encoder": "sets", "state_encoder": "sets"}),
-    "masac defaults + critic as sets": ("masac", 300_000, {**INDIVIDUAL, "target_memory": True, "encoder": "sets",
-                                                           "state_encoder": "sets"}),
+    "masac defaults + critic as sets": ("masac", 300_000, MASAC_DEFAULTS),
     "maddpg defaults + critic as sets": ("maddpg", 300_000, maddpg_settings(state_encoder="sets",
                                                                              critic_input="state")),
     # MADDPG's actor step against the others' current actions (EPyMARL's, and MASAC's) instead of the stored
     "maddpg defaults + others' current actions": ("maddpg", 300_000, maddpg_settings(others_actions="current",
                                                                                        critic_input="state")),
     # MADDPG's critic over every UAV's observation history (MASAC's set critic) instead of the state
-    "maddpg defaults + critic on histories": ("maddpg", 300_000, maddpg_settings(critic_input="histories")),
-    # the two rows above (today's MASAC and MADDPG defaults) to the full budget
-    "masac defaults + critic as sets, 1M steps": ("masac", 1_005_000, {
-        **INDIVIDUAL, "target_memory": True, "encoder": "sets", "state_encoder": "sets"}),
-    "maddpg defaults + critic on histories, 1M steps": ("maddpg", 1_005_000,
-                                                        maddpg_settings(critic_input="histories")),
+    "maddpg defaults + critic on histories": ("maddpg", 300_000, MADDPG_DEFAULTS),
+    # the same two (today's MASAC and MADDPG defaults) to the full budget
+    "masac defaults + critic as sets, 1M steps": ("masac", 1_005_000, MASAC_DEFAULTS),
+    "maddpg defaults + critic on histories, 1M steps": ("maddpg", 1_005_000, MADDPG_DEFAULTS),
 }
 # Training order: the most informative runs first, so a stopped queue has answered the main question.
 TRAIN_ORDER = (("maddpg defaults + critic on histories", (0, 1, 2)),
@@ -160,6 +162,8 @@ DEFAULT_ROWS = ("+ individual credit, target memory, sets", "mappo defaults + ta
 BASELINE_ROWS = ("masac defaults + critic as sets", "maddpg defaults + critic on histories")
 # the same two at the full budget, also checked
 BASELINE_ROWS_1M = ("masac defaults + critic as sets, 1M steps", "maddpg defaults + critic on histories, 1M steps")
+# every row marked (defaults), each checked against today's defaults
+CHECKED_ROWS = DEFAULT_ROWS + BASELINE_ROWS + BASELINE_ROWS_1M
 
 
 def run_dir(name: str, seed: int) -> Path:
@@ -279,7 +283,7 @@ def check_defaults() -> None:
     """The rows marked as today's defaults must be them."""
     from swarmtrack.train import RunSpec
 
-    for name in DEFAULT_ROWS + BASELINE_ROWS + BASELINE_ROWS_1M:
+    for name in CHECKED_ROWS:
         algo, _steps, settings = VARIANTS[name]
         spec = RunSpec.from_settings(algo, SCENARIO, 0, {})
         for key, value in settings.items():
@@ -386,7 +390,7 @@ def variant_rows(record: dict) -> tuple[list[str], list[dict], dict[str, dict[in
                  for s, run in runs.items() if run["steps"] < steps]
         state = f" ({', '.join(where)})" if where else ""
         done = [run["minutes"] for run in runs.values() if run["minutes"] is not None]
-        label = f"{name} **(defaults)**" if name in DEFAULT_ROWS + BASELINE_ROWS + BASELINE_ROWS_1M else name
+        label = f"{name} **(defaults)**" if name in CHECKED_ROWS else name
         lines.append(f"| {label} | {next(iter(runs.values()))['changed']} | {' '.join(runs)}{state} | "
                      f"{fmt(cells[300_000], 'success', 3)} | {fmt(cells[1_005_000], 'success', 3)} | "
                      f"{fmt(cells[300_000], 'return', 0)} | {fmt(cells[1_005_000], 'return', 0)} | "

@@ -86,3 +86,19 @@ def test_a_run_folder_replaces_its_carried_entry_and_its_numbers_stay_once_the_f
     monkeypatch.delitem(ablation.VARIANTS, "masac defaults")  # a row dropped from the script: not shown, kept
     assert ablation.variant_rows(ablation.updated_record())[0] == rows[:-1]
     assert json.loads(ablation.RECORD.read_text())["runs"]["masac defaults"]["0"] == fresh
+
+
+def test_export_without_run_folders_says_so_and_leaves_the_exports_alone(tmp_path, monkeypatch, capsys):
+    ablation = ablation_script(tmp_path, monkeypatch)
+    dest = tmp_path / "pretrained"
+    (dest / "fmasac_3v3_defaults").mkdir(parents=True)
+    (dest / "fmasac_3v3_defaults" / "config.yaml").write_text("kept: true\n")
+    started = ablation.run_dir("mappo defaults + target memory, sets", 0)
+    started.mkdir(parents=True)
+    (started / "config.yaml").write_text("algo: mappo\n")  # begun, with no checkpoint yet
+    ablation.export(dest)
+    out = capsys.readouterr().out
+    assert f"+ individual credit, target memory, sets: no run folders under {tmp_path / 'runs'}" in out
+    assert "mappo defaults + target memory, sets: no seed has reached 1,005,000 steps yet" in out
+    assert (dest / "fmasac_3v3_defaults" / "config.yaml").read_text() == "kept: true\n"
+    assert sorted(p.name for p in dest.iterdir()) == ["fmasac_3v3_defaults"]  # no index written from nothing

@@ -71,7 +71,7 @@ REFERENCES = ("greedy", "tracker", "oracle", "pooled", "pooled-share")
 SET_ROWS = {"individual-credit-target-memory-sets": "FMASAC (sets, memory), trained on 3v3",
             "mappo-defaults--target-memory-sets": "MAPPO (sets, memory), trained on 3v3",
             "masac-defaults--critic-as-sets-1M-steps": "MASAC (sets, memory), trained on 3v3",
-            # MADDPG's default (its critic on the UAVs' histories): three seeds at 300k steps, one at the full budget
+            # MADDPG's default (its critic on the UAVs' histories): three seeds at 300k steps, three at the full budget
             "maddpg-defaults--critic-on-histories": "MADDPG (sets, memory), trained on 3v3 for 300k steps",
             "maddpg-defaults--critic-on-histories-1M-steps": "MADDPG (sets, memory), trained on 3v3"}
 

@@ -1,6 +1,6 @@
 algo: maddpg
 scenario: 3v3
-seed: 0
+seed: 2
 env_overrides: {}
 env:
   n_uavs: 3
@@ -62,7 +62,7 @@ train:
   threads: 1
 provenance:
   swarmtrack: 0.1.0
-  commit: 537149b7ceb5bda187a468135ed638b1d8e83972
+  commit: 962f874c0808a34d7ec9e1a53194b79dd2ee8d8f-dirty
   python: 3.11.7
   numpy: 2.4.6
   machine:

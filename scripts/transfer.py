@@ -239,6 +239,7 @@ def carried_transfer(table: Path) -> dict[str, dict]:
     folders = {label: prefix for prefix, label in SET_ROWS.items()}
     tables = [block for block in text.split("\n\n") if block.startswith("| scenario |")]
     values: dict[tuple[str, str], dict[str, list[float]]] = {}
+    means: dict[tuple[str, str], dict[str, float]] = {}  # each cell's printed mean, of the unrounded seeds
     for block, key in zip(tables, ("success", "targets"), strict=True):
         header, _, *body = block.splitlines()
         labels = [c.strip() for c in header.strip("|").split("|")]
@@ -249,6 +250,7 @@ def carried_transfer(table: Path) -> dict[str, dict]:
                     mean, _, seeds = cells[label].partition(" (")
                     values.setdefault((label, cells["scenario"]), {})[key] = [
                         float(v) for v in (seeds.rstrip(")").split() if seeds else [mean])]
+                    means.setdefault((label, cells["scenario"]), {})[key] = float(mean)
     entries = {}
     for (label, scenario), cell_values in values.items():
         for seed, (success, targets) in enumerate(zip(cell_values["success"], cell_values["targets"], strict=True)):
@@ -259,7 +261,8 @@ def carried_transfer(table: Path) -> dict[str, dict]:
                 run = f"runs/ablation/{folders[label]}_seed{seed}"
                 entry = {"label": label, "run": run, "seed": seed, "steps": steps[label][seed]}
             entries[record_key(run, scenario)] = {**entry, "scenario": scenario, "success": success,
-                                               "targets": targets, "carried": CARRIED}
+                                               "targets": targets, "carried": CARRIED,
+                                               "cell_mean": means[(label, scenario)]}
     return entries
 
 
@@ -650,7 +653,9 @@ def cell(results: list[dict] | None, key: str, digits: int) -> str:
     if not results:
         return "–"
     values = [r[key] for r in results]
-    mean = f"{np.mean(values):.{digits}f}"
+    # a cell carried whole keeps its printed mean: the mean of the rounded seeds can differ in the last digit
+    printed = {r.get("cell_mean", {}).get(key) for r in results}
+    mean = f"{printed.pop() if len(printed) == 1 and None not in printed else np.mean(values):.{digits}f}"
     return mean if len(values) == 1 else f"{mean} ({' '.join(f'{v:.{digits}f}' for v in values)})"
 
 

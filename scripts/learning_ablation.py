@@ -141,8 +141,7 @@ TRAIN_ORDER = (("maddpg defaults + critic on histories", (0, 1, 2)),
                ("+ SER relabelled", (3, 4)), ("+ SER relabelled, td_lambda 0.9", (0,)),
                ("+ SER relabelled, reward scale 0.1", (0,)), ("+ 1 update/episode, batch 32", (1, 2)),
                ("masac defaults + critic as sets, 1M steps", (0,)),
-               ("maddpg defaults + critic on histories, 1M steps", (0,)),
-               ("maddpg defaults + critic on histories, 1M steps", (1, 2)))
+               ("maddpg defaults + critic on histories, 1M steps", (0, 1, 2)))
 BOOKKEEPING = {"checkpoint_interval": 100_000, "keep_checkpoints": 12, "save_buffer": False}
 REFERENCES = ("random", "greedy", "tracker", "oracle")
 # paper-settings rows of the committed reproduction grid: its folder's algo -> today's name of those settings
@@ -541,15 +540,11 @@ def export(dest: Path) -> None:
     checks = []
     for name, target in EXPORTS.items():
         milestone = VARIANTS[name][1]
-        ranked = []
-        for seed in SEEDS:
-            folder = run_dir(name, seed)
-            ckpt = checkpoint_at(folder, milestone) if (folder / "config.yaml").exists() else None
-            if ckpt is not None:
-                ranked.append((heldout(folder, ckpt)["success"], seed, folder, ckpt))
+        begun = {seed: folder for seed in SEEDS if ((folder := run_dir(name, seed)) / "config.yaml").exists()}
+        ranked = [(heldout(folder, ckpt)["success"], seed, folder, ckpt) for seed, folder in begun.items()
+                  if (ckpt := checkpoint_at(folder, milestone)) is not None]
         if not ranked:  # the export already in dest, if any, stays as it is
-            started = any((run_dir(name, seed) / "config.yaml").exists() for seed in SEEDS)
-            print(f"{name}: " + (f"no seed has reached {milestone:,} steps yet" if started else
+            print(f"{name}: " + (f"no seed has reached {milestone:,} steps yet" if begun else
                                  f"no run folders under {RUNS}; {dest / target} left as it is"))
             continue
         ranked.sort()
